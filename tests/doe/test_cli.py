@@ -199,3 +199,23 @@ def test_fit_bad_columns_exit_2(corrected_csv, tmp_path):
     r = run("fit", corrected_csv, "--response", REPOSE_RESPONSE, "--factors", FACTORS,
             "--model", "cubic")
     assert r.exit_code == 2 and "unknown model" in r.stderr
+
+
+def test_fit_actual_columns_with_ranges(corrected_csv, tmp_path):
+    """Factor columns in actual units are coded with --range before fitting."""
+    frame = pd.read_csv(corrected_csv)
+    ranges = {"X1_restitution": (0.15, 0.55), "X2_static_friction": (0.2, 1.16),
+              "X3_rolling_friction": (0.02, 0.05)}
+    for col, (lo, hi) in ranges.items():
+        frame[col] = (lo + hi) / 2 + frame[col] * (hi - lo) / 2
+    path = tmp_path / "actual.csv"
+    frame.to_csv(path, index=False)
+    args = ["fit", path, "--response", REPOSE_RESPONSE, "--factors", FACTORS, "--actual",
+            "--names", "e,mu,mur", "--json"]
+    for col, (lo, hi) in ranges.items():
+        args += ["--range", f"{col}={lo}:{hi}"]
+    data = json.loads(run(*args).stdout)
+    assert data["coefficients"]["mu"] == pytest.approx(2.02, abs=0.03)
+    assert data["r2"] == pytest.approx(0.968, abs=0.002)
+    missing = run("fit", path, "--response", REPOSE_RESPONSE, "--factors", FACTORS, "--actual")
+    assert missing.exit_code == 2 and "--range" in missing.stderr

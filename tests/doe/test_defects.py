@@ -32,7 +32,7 @@ def test_duplicate_and_missing_corner_in_a_ccd():
 
 def test_off_level_value_is_named():
     m = central_composite(3).coded.copy()
-    m[9, 1] = 1.5  # an axial point printed at 1.5 instead of 1.682
+    m[9, 1] = 1.5  # the axial point (1.682, 0, 0) printed with B = 1.5
     report = find_defects(m, names=["e", "mu", "mur"])
     off = report.of_kind("off_level")
     assert off and off[0].rows == [10]
@@ -69,3 +69,19 @@ def test_design_object_sets_expected_points():
     m2[0] = [0.5, 0.5]
     report = find_defects(m2, design=d)
     assert report.of_kind("off_level") and report.of_kind("missing_point")
+
+
+def test_typo_in_a_full_factorial():
+    m = full_factorial(3, centre_points=2).coded.copy()
+    m[4] = [-1, 0, 1]  # should be (-1, -1, 1)
+    report = find_defects(m)
+    assert report.of_kind("off_level")[0].rows == [5]
+    assert report.of_kind("missing_point")[0].point == (-1.0, -1.0, 1.0)
+
+
+def test_off_level_value_in_a_plackett_burman():
+    m = plackett_burman(11).coded.copy()
+    m[6, 3] = 0.5
+    report = find_defects(m)
+    off = report.of_kind("off_level")
+    assert len(off) == 1 and off[0].rows == [7] and "D = 0.5" in off[0].message

@@ -124,3 +124,18 @@ def test_repose_ccd_correction_is_explicit():
     assert fixed.loc[fixed.run == 20, "X3_rolling_friction"].item() == -1
     assert "run 20" in fixed.attrs["correction"]
     assert "correction" not in printed.attrs
+
+
+def test_study_optimum_matches_target_if_rolling_friction_reads_0_04(repose_xy):
+    """Assume the study coded its Table 6 limits as ±1 (it does not say). Then its
+    reported optimum (0.25, 0.85, 0.14) lies far outside the rolling-friction range,
+    while (0.25, 0.85, 0.04) predicts the 45.19° target: 0.14 is probably a typo."""
+    from plugdem.doe import Factor
+
+    factors = [Factor(name="restitution", low=0.15, high=0.55),
+               Factor(name="static_friction", low=0.20, high=1.16),
+               Factor(name="rolling_friction", low=0.02, high=0.05)]
+    x, y = repose_xy
+    rs = ResponseSurface(factors=factors).fit(x, y)
+    assert rs.predict_actual([[0.25, 0.85, 0.04]])[0] == pytest.approx(45.19, abs=0.05)
+    assert rs.predict_actual([[0.25, 0.85, 0.14]])[0] < 30

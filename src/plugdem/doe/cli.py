@@ -18,6 +18,7 @@ from typing import Annotated
 import numpy as np
 import typer
 from pydantic import ValidationError
+from rich import box
 from rich.console import Console
 from rich.table import Table
 
@@ -43,7 +44,7 @@ design_app = typer.Typer(
 
 def _console(stderr: bool = False) -> Console:
     stream = sys.stderr if stderr else sys.stdout
-    return Console(file=stream, width=None if stream.isatty() else 120, soft_wrap=False)
+    return Console(file=stream, width=None if stream.isatty() else 130, soft_wrap=False)
 
 
 def _guard(func: Callable) -> Callable:
@@ -133,10 +134,21 @@ def _emit_design(design: Design, seed: int | None, output: Path | None, as_json:
     con.print(f"[bold]{describe(design.coded, design.names)}[/bold]")
     for warning in _range_warnings(design):
         con.print(f"[yellow]warning[/yellow]: {warning}")
-    table = Table(*frame.columns)
-    for row in frame.itertuples(index=False):
+    # the CSV has everything; the table leaves out std order, dummy columns and actual
+    # columns that merely repeat coded ones (unit-free factors)
+    same = [f"{f.name}_actual" for f in design.factors
+            if f.low == -1 and f.high == 1 and not f.log]
+    dummies = [c for c in frame.columns if c.startswith("dummy_")]
+    shown = frame.drop(columns=["std_order", *same, *dummies])
+    headers = [c.replace("_actual", "\n(actual)") if c.endswith("_actual") else c
+               for c in shown.columns]
+    headers = [{"point_type": "type"}.get(h, h) for h in headers]
+    table = Table(*headers, box=box.SIMPLE_HEAD)
+    for row in shown.itertuples(index=False):
         table.add_row(*[f"{v:.6g}" if isinstance(v, float) else str(v) for v in row])
     con.print(table)
+    if dummies:
+        con.print(f"{len(dummies)} dummy columns (dummy_1…) are in the CSV")
     con.print(f"wrote {output}")
 
 
@@ -339,7 +351,7 @@ def _print_fit(con: Console, rs: ResponseSurface, describe_line: str, report) ->
     con.print(describe_line)
     _print_defects(con, report)
     t = Table("Source", "Sum of Squares", "df", "Mean Square", "F-value", "p-value",
-              title="ANOVA (partial sums of squares)")
+              title="ANOVA (partial sums of squares)", box=box.SIMPLE_HEAD)
     for r in rs.anova_.rows:
         mark = ""
         if math.isfinite(r.p):
@@ -347,14 +359,14 @@ def _print_fit(con: Console, rs: ResponseSurface, describe_line: str, report) ->
         t.add_row(r.source, _fmt(r.ss), str(r.df), _fmt(r.ms), _fmt(r.f, ".2f"),
                   _fmt_p(r.p) + (mark if r.source in ("Model", "Lack of fit") else ""))
     con.print(t)
-    s = Table("Statistic", "Value", title="Fit statistics")
+    s = Table("Statistic", "Value", title="Fit statistics", box=box.SIMPLE_HEAD)
     for label, v in [("Std. Dev.", rs.std_dev_), ("Mean", rs.mean_), ("C.V. %", rs.cv_percent_),
                      ("R²", rs.r2_), ("Adjusted R²", rs.r2_adj_), ("Predicted R²", rs.r2_pred_),
                      ("Adeq Precision", rs.adeq_precision_), ("PRESS", rs.press_)]:
         s.add_row(label, _fmt(v))
     con.print(s)
     c = Table("Term", "Coefficient", "Std. Error", "95% CI low", "95% CI high", "p-value", "VIF",
-              title="Coefficients (coded units)")
+              title="Coefficients (coded units)", box=box.SIMPLE_HEAD)
     for row in rs.coef_table_:
         c.add_row(row["term"], _fmt(row["coef"]), _fmt(row["se"]), _fmt(row["ci_low"]),
                   _fmt(row["ci_high"]), _fmt_p(row["p"]), _fmt(row["vif"], ".3f"))
@@ -369,7 +381,7 @@ def _print_fit(con: Console, rs: ResponseSurface, describe_line: str, report) ->
 
 def _print_effects(con: Console, table) -> None:
     t = Table("Factor", "Effect", "Sum of Squares", "% Contribution", "Rank", "p-value",
-              title=f"Effects (error: {table.error_method})")
+              title=f"Effects (error: {table.error_method})", box=box.SIMPLE_HEAD)
     for r in table.rows:
         t.add_row(r.factor, _fmt(r.effect), _fmt(r.sum_of_squares), _fmt(r.contribution_percent,
                   ".2f"), str(r.rank), _fmt_p(r.p))
@@ -495,7 +507,8 @@ def optimize_cmd(
         con.print(f"{r}: {what} (desirability limits {lo:.4g} to {hi:.4g})")
     factors = fitted[0].factors_
     has_units = any(f.low != -1 or f.high != 1 or f.log for f in factors)
-    t = Table("#", *[f.name for f in factors], title="Solutions, coded units (best first)")
+    t = Table("#", *[f.name for f in factors], title="Solutions, coded units (best first)",
+              box=box.SIMPLE_HEAD)
     for r in result.responses:
         t.add_column(f"{r} predicted")
         t.add_column("95% CI")
@@ -509,7 +522,8 @@ def optimize_cmd(
         t.add_row(*row, f"{s.desirability:.3f}")
     con.print(t)
     if has_units:
-        a = Table("#", *[f.label for f in factors], title="Solutions, actual units")
+        a = Table("#", *[f.label for f in factors], title="Solutions, actual units",
+                  box=box.SIMPLE_HEAD)
         for i, s in enumerate(result.solutions, 1):
             a.add_row(str(i), *[f"{v:.6g}" for v in s.actual])
         con.print(a)

@@ -61,8 +61,8 @@ class DefectReport:
     def __str__(self) -> str:
         if self.ok:
             return "no defects found"
-        return "\n".join(f"- {d.message}" + (f" {d.suggestion}" if d.suggestion else "")
-                         for d in self.defects)
+        return "\n".join(f"- {d.message}" + (f"\n  {d.suggestion}" if d.suggestion else "")
+                          for d in self.defects)
 
     def to_dict(self) -> list[dict]:
         return [d.to_dict() for d in self.defects]
@@ -103,12 +103,18 @@ def _expected_points(x: np.ndarray, desc: DesignDescription) -> list[tuple[float
                     p[j] = v
                 pts.append(tuple(p))
         return [_key(np.array(p)) for p in pts]
-    n_corner = desc.n_factorial
-    if desc.row_types and all(t in ("factorial", "centre", "other") for t in desc.row_types):
-        if n_corner and n_corner % 2**k == 0 and k <= 12:
+    if _two_level(x, desc) and k <= 12:
+        n_points = x.shape[0] - desc.n_centre
+        if n_points >= 2**k:  # a full factorial (possibly replicated)
             c = desc.corner_level or 1.0
             return [_key(c * np.array(p)) for p in corners_full]
     return None
+
+
+def _two_level(x: np.ndarray, desc: DesignDescription) -> bool:
+    """Mostly corner points and no axial points: a factorial, fraction or PB design."""
+    n_points = x.shape[0] - desc.n_centre
+    return bool(desc.n_factorial and not desc.n_axial and desc.n_factorial >= 0.75 * n_points)
 
 
 def find_defects(
@@ -174,8 +180,10 @@ def find_defects(
         for p in unexpected:
             rows = [labels[i] for i in rows_by_point[p]]
             if not any(d.kind == "off_level" and d.rows == rows[:1] for d in defects):
-                defects.append(Defect("off_level", f"runs {format_rows(rows)} at {_fmt(p)} "
-                                      "are not a point of this design", rows, p))
+                who = (f"run {rows[0]} at {_fmt(p)} is" if len(rows) == 1
+                       else f"runs {format_rows(rows)} at {_fmt(p)} are")
+                defects.append(Defect("off_level", f"{who} not a point of this design",
+                                      rows, p))
         reps = _replication(rows_by_point, expected_count)
         missing_pts = [p for p in expected_count if p not in rows_by_point]
         allowed = {p: reps * expected_count[p] for p in expected_count}
@@ -210,9 +218,12 @@ def _replication(rows_by_point, expected_count) -> int:
 
 
 def _level_sets(x, desc: DesignDescription, expected_count) -> list[set[float]] | None:
-    if expected_count is None:
-        return None
     k = x.shape[1]
+    if expected_count is None:
+        if _two_level(x, desc):  # a fraction or PB: which points is unknown, levels are not
+            c = desc.corner_level or 1.0
+            return [{-c, 0.0, c} for _ in range(k)]
+        return None
     sets: list[set[float]] = [{0.0} for _ in range(k)]
     for p in expected_count:
         for j, v in enumerate(p):
@@ -221,20 +232,29 @@ def _level_sets(x, desc: DesignDescription, expected_count) -> list[set[float]] 
 
 
 def _suggest(defects: list[Defect], x, labels, names) -> None:
-    """Pair each duplicate with a missing point one coordinate away: likely a typo."""
+    """Pair a duplicate or stray point with a missing point one coordinate away: a
+    likely typo. Only the run that differs is named (for a duplicate, the later one)."""
     missing = [d for d in defects if d.kind == "missing_point"]
-    for dup in (d for d in defects if d.kind == "duplicate"):
+    suspects = [d for d in defects if d.kind in ("duplicate", "off_level") and d.point]
+    for bad in suspects:
         for miss in missing:
-            diff = [j for j in range(len(names)) if abs(dup.point[j] - miss.point[j]) > TOL]
-            if len(diff) == 1:
-                j = diff[0]
-                later = dup.rows[-1]
-                others = dup.rows[:-1]
+            if miss.suggestion:
+                continue
+            diff = [j for j in range(len(names)) if abs(bad.point[j] - miss.point[j]) > TOL]
+            if len(diff) != 1:
+                continue
+            j = diff[0]
+            run = bad.rows[-1]
+            if bad.kind == "duplicate":
+                others = bad.rows[:-1]
                 alt = (f"run {others[0]}" if len(others) == 1
                        else f"one of runs {format_rows(others)}")
-                text = (f"Run {later} (or {alt}) was "
-                        f"probably meant to be {_fmt(miss.point)}: it differs only in "
-                        f"{names[j]} ({dup.point[j]:g} instead of {miss.point[j]:g}).")
-                dup.suggestion = text
-                miss.suggestion = text
-                miss.rows = [later]
+                who = f"Run {run} (or {alt})"
+            else:
+                who = f"Run {run}"
+            text = (f"{who} was probably meant to be {_fmt(miss.point)}: it differs only "
+                    f"in {names[j]} ({bad.point[j]:g} instead of {miss.point[j]:g}).")
+            bad.suggestion = text
+            miss.suggestion = text
+            miss.rows = [run]
+            break

@@ -236,9 +236,6 @@ def describe(matrix, names: Sequence[str] | None = None) -> DesignDescription:
         other_rows=[i for i, t in enumerate(types) if t == "other"], row_types=types,
         corner_level=c, axial_level=a, levels=[_levels(x[:, j]) for j in range(k)],
     )
-    if desc.other_rows:
-        rows = ", ".join(str(i + 1) for i in desc.other_rows)
-        desc.notes.append(f"Rows {rows} are not points of this kind of design.")
     if _three_level_grid(x):
         desc.kind = f"three-level factorial 3^{k}"
         if k == 2:
@@ -246,8 +243,14 @@ def describe(matrix, names: Sequence[str] | None = None) -> DesignDescription:
         return desc
     if _is_path(x):
         desc.kind = "path"
+        desc.row_types = ["point"] * n
+        desc.n_centre = desc.n_factorial = desc.n_axial = desc.n_edge = 0
+        desc.other_rows = []
         desc.notes.append("All points lie on one straight line (a steepest-ascent path).")
         return desc
+    if desc.other_rows:
+        rows = ", ".join(str(i + 1) for i in desc.other_rows)
+        desc.notes.append(f"Rows {rows} are not points of this kind of design.")
     if count["factorial"] and count["axial"] and not count["edge"]:
         _describe_ccd(desc, x, types)
     elif count["factorial"] and not count["axial"] and not count["edge"]:
@@ -306,6 +309,8 @@ def _describe_two_level(desc: DesignDescription, x, types, names) -> None:
         desc.resolution = reg["resolution"]
         desc.generators = reg["generators"]
         desc.defining_relation = reg["defining_relation"]
+        if desc.resolution == 3 and k == n - 1:
+            desc.notes.append(f"(Saturated: this is also the {n}-run Plackett-Burman design.)")
         return
     if desc.orthogonal and n % 4 == 0:
         desc.kind = "Plackett-Burman"

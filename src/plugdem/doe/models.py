@@ -35,7 +35,7 @@ from plugdem.doe.anova import (
     replicate_groups,
 )
 from plugdem.doe.data import as_matrix, as_response
-from plugdem.doe.errors import DoeInputError, format_rows
+from plugdem.doe.errors import DoeInputError
 from plugdem.doe.factors import Factor, coded_factors, default_names, to_coded
 from plugdem.doe.terms import (
     MODEL_ORDERS,
@@ -382,10 +382,5 @@ def fit_table(frame, response: str, factors: Sequence[str], *, model: str = "qua
     defs = list(factor_defs) if factor_defs is not None else coded_factors(factors)
     if not coded:
         x = to_coded(x, defs)
-    bad = [lab for lab, v in zip(labels or range(1, len(y) + 1), y, strict=True)
-           if not math.isfinite(v)]
-    if bad:
-        raise DoeInputError(f"response {response!r} missing in rows {format_rows(bad)}",
-                            column=response, rows=bad)
     return ResponseSurface(model, factors=defs, alpha_out=alpha_out).fit(
         x, y, response_name=response)
