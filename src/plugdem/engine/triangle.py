@@ -48,7 +48,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _closest_on_segment(px, py, pz, ax, ay, az, bx, by, bz):
     """Closest point on segment AB to P and the parameter t in [0, 1] (A + t (B - A))."""
     ux = bx - ax
@@ -65,7 +65,7 @@ def _closest_on_segment(px, py, pz, ax, ay, az, bx, by, bz):
     return ax + t * ux, ay + t * uy, az + t * uz, t
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _closest_degenerate(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     """Fallback for a zero-area triangle: the best of its three edges (never in the
     face interior). Meshes reject degenerate triangles; this only keeps the kernel

@@ -1,0 +1,21 @@
+"""plugdem: an open DEM toolkit to model, calibrate and study vegetable plug seedlings.
+
+Everything is in SI units (m, kg, s, N, Pa).
+"""
+
+import os
+from importlib.metadata import PackageNotFoundError, version
+
+# numba's TBB layer (picked up from a system libtbb) was measured to spin and hang at
+# interpreter exit on this class of machine; prefer OpenMP, then numba's own workqueue.
+os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
+
+try:
+    __version__ = version("plugdem")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.0.0+unknown"
+
+from plugdem.materials import BondSpec, ContactOptions, Interaction, Material  # noqa: E402
+from plugdem.engine.simulation import Simulation  # noqa: E402
+
+__all__ = ["Material", "Interaction", "BondSpec", "ContactOptions", "Simulation", "__version__"]

@@ -1,0 +1,255 @@
+"""The contact force pass: one parallel loop over particles, no physics of its own.
+
+Row i of the half list holds the pairs (i, j > i) and the wall primitives near i. For
+each of them the scalar laws of :mod:`plugdem.engine.contacts` give the load on i, kept
+in registers, and the load on the other body, stored per pair (force, torque, and the
+scalar ``μ_r F_ne R_j`` of the EDEM rolling model) for the reduction pass. Wall loads
+are stored per wall slot and summed per wall afterwards in a fixed order.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from plugdem.engine import contacts as C
+from plugdem.engine.walls import primitive_distance
+
+
+@njit(cache=True, parallel=True)
+def contact_pass(
+    x, v, w, R, m, inv_I, mat, f, t, roll_s,
+    row_ptr, nbr, hist, rhist, pf, pt, pr,
+    wrow_ptr, wprim, whist, wrhist, wforce, wtorque,
+    prim_types, prim_wall, prims, wall_mat, wall_center, wall_vel, wall_omega,
+    table, dt, keep_norm, clamp, bound_total, roll_limit,
+):
+    n = x.shape[0]
+    has_rhist = rhist.shape[0] == hist.shape[0]
+    has_wrhist = wrhist.shape[0] == whist.shape[0]
+    for i in prange(n):
+        xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
+        vi0, vi1, vi2 = v[i, 0], v[i, 1], v[i, 2]
+        wi0, wi1, wi2 = w[i, 0], w[i, 1], w[i, 2]
+        ri = R[i]
+        mi = m[i]
+        mati = mat[i]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        s_roll = 0.0
+        for k in range(row_ptr[i], row_ptr[i + 1]):
+            j = nbr[k]
+            d0 = x[j, 0] - xi0
+            d1 = x[j, 1] - xi1
+            d2 = x[j, 2] - xi2
+            rj = R[j]
+            rs = ri + rj
+            dist2 = d0 * d0 + d1 * d1 + d2 * d2
+            if dist2 >= rs * rs:
+                hist[k, 0] = 0.0
+                hist[k, 1] = 0.0
+                hist[k, 2] = 0.0
+                if has_rhist:
+                    rhist[k, 0] = 0.0
+                    rhist[k, 1] = 0.0
+                    rhist[k, 2] = 0.0
+                pf[k, 0] = 0.0
+                pf[k, 1] = 0.0
+                pf[k, 2] = 0.0
+                pt[k, 0] = 0.0
+                pt[k, 1] = 0.0
+                pt[k, 2] = 0.0
+                pr[k] = 0.0
+                continue
+            dist = math.sqrt(dist2)
+            inv_d = 1.0 / dist
+            nx = d0 * inv_d
+            ny = d1 * inv_d
+            nz = d2 * inv_d
+            delta = rs - dist
+            ai = ri - 0.5 * delta
+            aj = rj - 0.5 * delta
+            # relative velocity at the contact point: v_i − v_j + (a_i ω_i + a_j ω_j) × n
+            sx = ai * wi0 + aj * w[j, 0]
+            sy = ai * wi1 + aj * w[j, 1]
+            sz = ai * wi2 + aj * w[j, 2]
+            ux = vi0 - v[j, 0] + (sy * nz - sz * ny)
+            uy = vi1 - v[j, 1] + (sz * nx - sx * nz)
+            uz = vi2 - v[j, 2] + (sx * ny - sy * nx)
+            p = table[mati, mat[j]]
+            mj = m[j]
+            r_star = ri * rj / rs
+            m_star = mi * mj / (mi + mj)
+            (cfx, cfy, cfz, ftx, fty, ftz, f_ne, h0, h1, h2) = C.hertz_mindlin(
+                nx, ny, nz, delta, ux, uy, uz, r_star, m_star, p[C.P_ESTAR], p[C.P_GSTAR],
+                p[C.P_BETA], p[C.P_MU_S], hist[k, 0], hist[k, 1], hist[k, 2], dt,
+                keep_norm, clamp, bound_total,
+            )
+            hist[k, 0] = h0
+            hist[k, 1] = h1
+            hist[k, 2] = h2
+            # torque of the tangential force: r_i × F_t with r_i = a_i n (on j: a_j n × F_t)
+            cx = ny * ftz - nz * fty
+            cy = nz * ftx - nx * ftz
+            cz = nx * fty - ny * ftx
+            tix = ai * cx
+            tiy = ai * cy
+            tiz = ai * cz
+            tjx = aj * cx
+            tjy = aj * cy
+            tjz = aj * cz
+            model = int(p[C.P_ROLL_MODEL])
+            prj = 0.0
+            if model == C.ROLL_EDEM:
+                mu_fn = p[C.P_MU_R] * f_ne
+                s_roll += mu_fn * ai
+                prj = mu_fn * aj
+            elif model == C.ROLL_CDT:
+                i_eff = 1.0 / (inv_I[i] + inv_I[j])
+                rx, ry, rz = C.rolling_cdt(
+                    nx, ny, nz, wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2], f_ne,
+                    p[C.P_MU_R], r_star, i_eff, dt, roll_limit,
+                )
+                tix += rx
+                tiy += ry
+                tiz += rz
+                tjx -= rx
+                tjy -= ry
+                tjz -= rz
+            elif model == C.ROLL_EPSD:
+                i_r = 1.0 / (1.0 / (1.0 / inv_I[i] + mi * ri * ri) + 1.0 / (1.0 / inv_I[j] + mj * rj * rj))
+                rx, ry, rz, m0, m1, m2 = C.rolling_epsd(
+                    nx, ny, nz, wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2], delta, f_ne,
+                    p[C.P_MU_R], r_star, p[C.P_ESTAR], p[C.P_KR_FACTOR], p[C.P_ETA_R], i_r,
+                    rhist[k, 0], rhist[k, 1], rhist[k, 2], dt,
+                )
+                rhist[k, 0] = m0
+                rhist[k, 1] = m1
+                rhist[k, 2] = m2
+                tix += rx
+                tiy += ry
+                tiz += rz
+                tjx -= rx
+                tjy -= ry
+                tjz -= rz
+            fx += cfx
+            fy += cfy
+            fz += cfz
+            tx += tix
+            ty += tiy
+            tz += tiz
+            pf[k, 0] = -cfx
+            pf[k, 1] = -cfy
+            pf[k, 2] = -cfz
+            pt[k, 0] = tjx
+            pt[k, 1] = tjy
+            pt[k, 2] = tjz
+            pr[k] = prj
+        # ---- walls -----------------------------------------------------------------
+        for q in range(wrow_ptr[i], wrow_ptr[i + 1]):
+            pidx = wprim[q]
+            dist, nx, ny, nz, qx, qy, qz = primitive_distance(
+                prim_types[pidx], prims[pidx], xi0, xi1, xi2
+            )
+            delta = ri - dist
+            if delta <= 0.0:
+                whist[q, 0] = 0.0
+                whist[q, 1] = 0.0
+                whist[q, 2] = 0.0
+                if has_wrhist:
+                    wrhist[q, 0] = 0.0
+                    wrhist[q, 1] = 0.0
+                    wrhist[q, 2] = 0.0
+                wforce[q, 0] = 0.0
+                wforce[q, 1] = 0.0
+                wforce[q, 2] = 0.0
+                wtorque[q, 0] = 0.0
+                wtorque[q, 1] = 0.0
+                wtorque[q, 2] = 0.0
+                continue
+            wl = prim_wall[pidx]
+            ai = ri - delta  # centre to contact point on the wall surface
+            # wall velocity at the contact point
+            ox, oy, oz = wall_omega[wl, 0], wall_omega[wl, 1], wall_omega[wl, 2]
+            lx = qx - wall_center[wl, 0]
+            ly = qy - wall_center[wl, 1]
+            lz = qz - wall_center[wl, 2]
+            vwx = wall_vel[wl, 0] + (oy * lz - oz * ly)
+            vwy = wall_vel[wl, 1] + (oz * lx - ox * lz)
+            vwz = wall_vel[wl, 2] + (ox * ly - oy * lx)
+            ux = vi0 - vwx + ai * (wi1 * nz - wi2 * ny)
+            uy = vi1 - vwy + ai * (wi2 * nx - wi0 * nz)
+            uz = vi2 - vwz + ai * (wi0 * ny - wi1 * nx)
+            p = table[mati, wall_mat[wl]]
+            (cfx, cfy, cfz, ftx, fty, ftz, f_ne, h0, h1, h2) = C.hertz_mindlin(
+                nx, ny, nz, delta, ux, uy, uz, ri, mi, p[C.P_ESTAR], p[C.P_GSTAR],
+                p[C.P_BETA], p[C.P_MU_S], whist[q, 0], whist[q, 1], whist[q, 2], dt,
+                keep_norm, clamp, bound_total,
+            )
+            whist[q, 0] = h0
+            whist[q, 1] = h1
+            whist[q, 2] = h2
+            tix = ai * (ny * ftz - nz * fty)
+            tiy = ai * (nz * ftx - nx * ftz)
+            tiz = ai * (nx * fty - ny * ftx)
+            model = int(p[C.P_ROLL_MODEL])
+            if model == C.ROLL_EDEM:
+                s_roll += p[C.P_MU_R] * f_ne * ai
+            elif model == C.ROLL_CDT:
+                rx, ry, rz = C.rolling_cdt(
+                    nx, ny, nz, wi0 - ox, wi1 - oy, wi2 - oz, f_ne, p[C.P_MU_R], ri,
+                    1.0 / inv_I[i], dt, roll_limit,
+                )
+                tix += rx
+                tiy += ry
+                tiz += rz
+            elif model == C.ROLL_EPSD:
+                i_r = 1.0 / inv_I[i] + mi * ri * ri
+                rx, ry, rz, m0, m1, m2 = C.rolling_epsd(
+                    nx, ny, nz, wi0 - ox, wi1 - oy, wi2 - oz, delta, f_ne, p[C.P_MU_R], ri,
+                    p[C.P_ESTAR], p[C.P_KR_FACTOR], p[C.P_ETA_R], i_r,
+                    wrhist[q, 0], wrhist[q, 1], wrhist[q, 2], dt,
+                )
+                wrhist[q, 0] = m0
+                wrhist[q, 1] = m1
+                wrhist[q, 2] = m2
+                tix += rx
+                tiy += ry
+                tiz += rz
+            fx += cfx
+            fy += cfy
+            fz += cfz
+            tx += tix
+            ty += tiy
+            tz += tiz
+            # load on the wall: −F at the contact point, torque about the wall centre
+            wforce[q, 0] = -cfx
+            wforce[q, 1] = -cfy
+            wforce[q, 2] = -cfz
+            wtorque[q, 0] = -(ly * cfz - lz * cfy)
+            wtorque[q, 1] = -(lz * cfx - lx * cfz)
+            wtorque[q, 2] = -(lx * cfy - ly * cfx)
+        f[i, 0] = fx
+        f[i, 1] = fy
+        f[i, 2] = fz
+        t[i, 0] = tx
+        t[i, 1] = ty
+        t[i, 2] = tz
+        roll_s[i] = s_roll
+
+
+@njit(cache=True)
+def sum_wall_loads(wprim, wforce, wtorque, prim_wall, wall_f, wall_t):
+    """Per-wall totals, in slot order (deterministic)."""
+    wall_f[:, :] = 0.0
+    wall_t[:, :] = 0.0
+    for q in range(wprim.shape[0]):
+        wl = prim_wall[wprim[q]]
+        for c in range(3):
+            wall_f[wl, c] += wforce[q, c]
+            wall_t[wl, c] += wtorque[q, c]

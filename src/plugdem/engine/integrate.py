@@ -1,0 +1,260 @@
+"""Time stepping: time-step estimates, the reduction + semi-implicit Euler pass, the step loop.
+
+Semi-implicit (symplectic) Euler with a fixed Δt, as EDEM's default first-order scheme:
+
+    v ← v + (F/m + g) Δt,   x ← x + v Δt,   ω ← ω + (T/I) Δt      (I = 2/5 m R²)
+
+Many steps run inside one compiled call (``advance``); it returns to Python when the
+neighbour list must be rebuilt, when the requested steps are done, or on an error
+(NaN, a particle leaving the domain, a runaway speed), naming the particle.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from plugdem.engine.forces import contact_pass, sum_wall_loads
+
+STATUS_DONE, STATUS_REBUILD, STATUS_NAN, STATUS_ESCAPE, STATUS_SPEED = 0, 1, 2, 3, 4
+BLOCK = 64
+
+FIX_TRANSLATION = np.uint8(1)
+FIX_ROTATION = np.uint8(2)
+
+
+def rayleigh_time(radius: float, density: float, shear_modulus: float, poisson: float) -> float:
+    """Rayleigh time step T_R = π R sqrt(ρ/G) / (0.1631 ν + 0.8766) (s).
+
+    The transit time of a Rayleigh wave across a particle; EDEM's and LIGGGHTS's
+    reference for the time step (EDEM help, "Estimate Simulation Time").
+    """
+    return math.pi * radius * math.sqrt(density / shear_modulus) / (0.1631 * poisson + 0.8766)
+
+
+def hertz_time(m_star: float, r_star: float, e_star: float, speed: float) -> float:
+    """Duration of an elastic Hertz impact t_H = 2.8683 (m*² / (R* E*² v))^(1/5) (s)."""
+    return 2.8683 * (m_star**2 / (r_star * e_star**2 * speed)) ** 0.2
+
+
+@njit(cache=True, parallel=True)
+def reduce_and_integrate(
+    x, v, w, f, t, roll_s, inv_m, inv_I, flags, fext, text, x_ref,
+    col_ptr, col_k, pf, pt, pr, gravity, dt, roll_limit, lo, hi, max_speed,
+    block_disp, block_status, block_culprit,
+):
+    """Sum each particle's second-member pair loads, then advance it one step."""
+    n = x.shape[0]
+    nb = (n + 63) // 64
+    gx, gy, gz = gravity[0], gravity[1], gravity[2]
+    vmax2 = max_speed * max_speed
+    for b in prange(nb):
+        dmax = 0.0
+        status = 0
+        culprit = -1
+        for i in range(b * 64, min(n, (b + 1) * 64)):
+            fx, fy, fz = f[i, 0], f[i, 1], f[i, 2]
+            tx, ty, tz = t[i, 0], t[i, 1], t[i, 2]
+            s = roll_s[i]
+            for q in range(col_ptr[i], col_ptr[i + 1]):
+                k = col_k[q]
+                fx += pf[k, 0]
+                fy += pf[k, 1]
+                fz += pf[k, 2]
+                tx += pt[k, 0]
+                ty += pt[k, 1]
+                tz += pt[k, 2]
+                s += pr[k]
+            wx, wy, wz = w[i, 0], w[i, 1], w[i, 2]
+            if s > 0.0:
+                # EDEM standard rolling: −Σ(μ_r F_ne R_i) ω̂_i, never reversing ω in one step
+                wabs = math.sqrt(wx * wx + wy * wy + wz * wz)
+                if wabs > 0.0:
+                    if roll_limit:
+                        cap = wabs / (inv_I[i] * dt)
+                        if s > cap:
+                            s = cap
+                    c = s / wabs
+                    tx -= c * wx
+                    ty -= c * wy
+                    tz -= c * wz
+            f[i, 0] = fx
+            f[i, 1] = fy
+            f[i, 2] = fz
+            t[i, 0] = tx
+            t[i, 1] = ty
+            t[i, 2] = tz
+            fl = flags[i]
+            if (fl & 1) == 0:
+                im = inv_m[i]
+                v[i, 0] += ((fx + fext[i, 0]) * im + gx) * dt
+                v[i, 1] += ((fy + fext[i, 1]) * im + gy) * dt
+                v[i, 2] += ((fz + fext[i, 2]) * im + gz) * dt
+            if (fl & 2) == 0:
+                ii = inv_I[i] * dt
+                w[i, 0] = wx + (tx + text[i, 0]) * ii
+                w[i, 1] = wy + (ty + text[i, 1]) * ii
+                w[i, 2] = wz + (tz + text[i, 2]) * ii
+            x[i, 0] += v[i, 0] * dt
+            x[i, 1] += v[i, 1] * dt
+            x[i, 2] += v[i, 2] * dt
+            e0 = x[i, 0] - x_ref[i, 0]
+            e1 = x[i, 1] - x_ref[i, 1]
+            e2 = x[i, 2] - x_ref[i, 2]
+            d2 = e0 * e0 + e1 * e1 + e2 * e2
+            if d2 > dmax:
+                dmax = d2
+            if status == 0:
+                v2 = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+                w2 = w[i, 0] * w[i, 0] + w[i, 1] * w[i, 1] + w[i, 2] * w[i, 2]
+                if not (v2 == v2 and w2 == w2 and d2 == d2):
+                    status = STATUS_NAN
+                    culprit = i
+                elif v2 > vmax2:
+                    status = STATUS_SPEED
+                    culprit = i
+                elif (x[i, 0] < lo[0] or x[i, 0] > hi[0] or x[i, 1] < lo[1]
+                      or x[i, 1] > hi[1] or x[i, 2] < lo[2] or x[i, 2] > hi[2]):
+                    status = STATUS_ESCAPE
+                    culprit = i
+        block_disp[b] = dmax
+        block_status[b] = status
+        block_culprit[b] = culprit
+
+
+@njit(cache=True)
+def _rodrigues(ox, oy, oz, dt, out):
+    ang = math.sqrt(ox * ox + oy * oy + oz * oz) * dt
+    if ang == 0.0:
+        for a in range(3):
+            for b in range(3):
+                out[a, b] = 1.0 if a == b else 0.0
+        return
+    kx = ox * dt / ang
+    ky = oy * dt / ang
+    kz = oz * dt / ang
+    s = math.sin(ang)
+    c1 = 1.0 - math.cos(ang)
+    out[0, 0] = 1.0 + c1 * (-ky * ky - kz * kz)
+    out[0, 1] = -s * kz + c1 * kx * ky
+    out[0, 2] = s * ky + c1 * kx * kz
+    out[1, 0] = s * kz + c1 * kx * ky
+    out[1, 1] = 1.0 + c1 * (-kx * kx - kz * kz)
+    out[1, 2] = -s * kx + c1 * ky * kz
+    out[2, 0] = -s * ky + c1 * kx * kz
+    out[2, 1] = s * kx + c1 * ky * kz
+    out[2, 2] = 1.0 + c1 * (-kx * kx - ky * ky)
+
+
+@njit(cache=True)
+def move_walls(wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega, wall_moving,
+               wall_prim_start, wall_extent, wall_disp, prim_types, prims_ref, prims, dt):
+    """Advance each moving wall's pose by one step and refresh its primitives."""
+    dr = np.empty((3, 3))
+    nr = np.empty((3, 3))
+    for wl in range(wall_center.shape[0]):
+        if not wall_moving[wl]:
+            continue
+        ox, oy, oz = wall_omega[wl, 0], wall_omega[wl, 1], wall_omega[wl, 2]
+        vx, vy, vz = wall_vel[wl, 0], wall_vel[wl, 1], wall_vel[wl, 2]
+        wall_center[wl, 0] += vx * dt
+        wall_center[wl, 1] += vy * dt
+        wall_center[wl, 2] += vz * dt
+        om = math.sqrt(ox * ox + oy * oy + oz * oz)
+        wall_disp[wl] += (math.sqrt(vx * vx + vy * vy + vz * vz) + om * wall_extent[wl]) * dt
+        if om > 0.0:
+            _rodrigues(ox, oy, oz, dt, dr)
+            for a in range(3):
+                for b in range(3):
+                    nr[a, b] = dr[a, 0] * wall_rot[wl, 0, b] + dr[a, 1] * wall_rot[wl, 1, b] \
+                        + dr[a, 2] * wall_rot[wl, 2, b]
+            wall_rot[wl, :, :] = nr
+        update_primitives(wl, wall_center, wall_center_ref, wall_rot, wall_prim_start,
+                      prim_types, prims_ref, prims)
+
+
+@njit(cache=True)
+def update_primitives(wl, wall_center, wall_center_ref, wall_rot, wall_prim_start, prim_types,
+                  prims_ref, prims):
+    r = wall_rot[wl]
+    c0x, c0y, c0z = wall_center_ref[wl, 0], wall_center_ref[wl, 1], wall_center_ref[wl, 2]
+    cx, cy, cz = wall_center[wl, 0], wall_center[wl, 1], wall_center[wl, 2]
+    for p in range(wall_prim_start[wl], wall_prim_start[wl + 1]):
+        ty = prim_types[p]
+        g0 = prims_ref[p]
+        g = prims[p]
+        # slots: plane p(0) n(3); rect c(0) n(3) u(6) v(9); tri a(0) b(3) c(6) n(9)
+        for s in range(0, 12, 3):
+            is_point = s == 0 or (ty == 2 and s <= 6)
+            is_vec = (ty == 0 and s == 3) or (ty == 1 and s >= 3) or (ty == 2 and s == 9)
+            if not (is_point or is_vec):
+                continue
+            ax, ay, az = g0[s], g0[s + 1], g0[s + 2]
+            if is_point:
+                ax -= c0x
+                ay -= c0y
+                az -= c0z
+            bx = r[0, 0] * ax + r[0, 1] * ay + r[0, 2] * az
+            by = r[1, 0] * ax + r[1, 1] * ay + r[1, 2] * az
+            bz = r[2, 0] * ax + r[2, 1] * ay + r[2, 2] * az
+            if is_point:
+                bx += cx
+                by += cy
+                bz += cz
+            g[s] = bx
+            g[s + 1] = by
+            g[s + 2] = bz
+
+
+@njit(cache=True)
+def advance(
+    n_steps,
+    # particles
+    x, v, w, f, t, roll_s, R, m, inv_m, inv_I, mat, flags, fext, text, x_ref,
+    # pairs
+    row_ptr, nbr, hist, rhist, pf, pt, pr, col_ptr, col_k,
+    # wall slots
+    wrow_ptr, wprim, whist, wrhist, wforce, wtorque,
+    # walls
+    prim_types, prim_wall, prims, prims_ref, wall_mat, wall_center, wall_center_ref, wall_rot,
+    wall_vel, wall_omega, wall_moving, wall_prim_start, wall_extent, wall_disp, wall_f, wall_t,
+    # physics
+    table, gravity, dt, keep_norm, clamp, bound_total, roll_limit,
+    # control
+    skin, lo, hi, max_speed, block_disp, block_status, block_culprit,
+):
+    """Run up to ``n_steps`` steps. Returns (steps_done, status, culprit_index)."""
+    nb = block_disp.shape[0]
+    half_skin = 0.5 * skin
+    for step in range(n_steps):
+        contact_pass(
+            x, v, w, R, m, inv_I, mat, f, t, roll_s,
+            row_ptr, nbr, hist, rhist, pf, pt, pr,
+            wrow_ptr, wprim, whist, wrhist, wforce, wtorque,
+            prim_types, prim_wall, prims, wall_mat, wall_center, wall_vel, wall_omega,
+            table, dt, keep_norm, clamp, bound_total, roll_limit,
+        )
+        sum_wall_loads(wprim, wforce, wtorque, prim_wall, wall_f, wall_t)
+        reduce_and_integrate(
+            x, v, w, f, t, roll_s, inv_m, inv_I, flags, fext, text, x_ref,
+            col_ptr, col_k, pf, pt, pr, gravity, dt, roll_limit, lo, hi, max_speed,
+            block_disp, block_status, block_culprit,
+        )
+        move_walls(wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega, wall_moving,
+                   wall_prim_start, wall_extent, wall_disp, prim_types, prims_ref, prims, dt)
+        dmax2 = 0.0
+        for b in range(nb):
+            if block_status[b] != 0:
+                return step + 1, block_status[b], block_culprit[b]
+            if block_disp[b] > dmax2:
+                dmax2 = block_disp[b]
+        dp = math.sqrt(dmax2)
+        dw = 0.0
+        for wl in range(wall_disp.shape[0]):
+            if wall_disp[wl] > dw:
+                dw = wall_disp[wl]
+        if dp > half_skin or dp + dw > skin:
+            return step + 1, STATUS_REBUILD, -1
+    return n_steps, STATUS_DONE, -1

@@ -1,0 +1,235 @@
+"""Cell grid, spatial re-sorting and Verlet neighbour lists with a skin.
+
+At every rebuild the particles are re-sorted by grid cell (row-major z, y, x), which
+keeps neighbours close in memory (``PERFORMANCE.md``: the largest single lever). The
+half list holds pairs i < j (in the new order) whose surfaces are closer than the skin,
+in compressed-row form (``row_ptr``, ``nbr``); its transpose (``col_ptr``, ``col_k``)
+lets each particle sum the loads of the pairs where it is the second member, without
+atomics and in a fixed order (results do not depend on the thread count).
+
+Contact history follows its pair across rebuilds: a pair is found again by the old
+indices of its particles, and history vectors change sign when i and j swap roles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from plugdem.engine.walls import primitive_distance
+
+
+@njit(cache=True, parallel=True)
+def cell_indices(x, lo, inv_cell, dims):
+    n = x.shape[0]
+    out = np.empty(n, dtype=np.int64)
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for i in prange(n):
+        cx = int((x[i, 0] - lo[0]) * inv_cell)
+        cy = int((x[i, 1] - lo[1]) * inv_cell)
+        cz = int((x[i, 2] - lo[2]) * inv_cell)
+        cx = min(max(cx, 0), nx - 1)
+        cy = min(max(cy, 0), ny - 1)
+        cz = min(max(cz, 0), nz - 1)
+        out[i] = (cz * ny + cy) * nx + cx
+    return out
+
+
+@njit(cache=True)
+def cell_starts(sorted_cells, n_cells):
+    start = np.zeros(n_cells + 1, dtype=np.int64)
+    for c in sorted_cells:
+        start[c + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    return start
+
+
+@njit(cache=True, parallel=True)
+def _pair_pass(x, radius, cells, start, dims, skin, row_ptr, nbr, fill):
+    """Count (fill=False) or write (fill=True) the half list; rows ascend in j."""
+    n = x.shape[0]
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    counts = np.zeros(n, dtype=np.int64)
+    for i in prange(n):
+        c = cells[i]
+        cx = c % nx
+        cy = (c // nx) % ny
+        cz = c // (nx * ny)
+        xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
+        ri = radius[i] + skin
+        m = 0
+        base = row_ptr[i] if fill else 0
+        for dz in range(-1, 2):
+            z = cz + dz
+            if z < 0 or z >= nz:
+                continue
+            for dy in range(-1, 2):
+                y = cy + dy
+                if y < 0 or y >= ny:
+                    continue
+                for dx in range(-1, 2):
+                    xx = cx + dx
+                    if xx < 0 or xx >= nx:
+                        continue
+                    cc = (z * ny + y) * nx + xx
+                    j0 = start[cc]
+                    j1 = start[cc + 1]
+                    if j1 <= i + 1:
+                        continue
+                    if j0 <= i:
+                        j0 = i + 1
+                    for j in range(j0, j1):
+                        d0 = x[j, 0] - xi0
+                        d1 = x[j, 1] - xi1
+                        d2 = x[j, 2] - xi2
+                        rc = ri + radius[j]
+                        if d0 * d0 + d1 * d1 + d2 * d2 < rc * rc:
+                            if fill:
+                                nbr[base + m] = j
+                            m += 1
+        counts[i] = m
+    return counts
+
+
+def build_half_list(x, radius, cells, start, dims, skin):
+    """Return (row_ptr, nbr) of the half neighbour list (surface gap < skin)."""
+    n = x.shape[0]
+    dummy_ptr = np.zeros(n + 1, dtype=np.int64)
+    dummy_nbr = np.zeros(0, dtype=np.int32)
+    counts = _pair_pass(x, radius, cells, start, dims, skin, dummy_ptr, dummy_nbr, False)
+    row_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=row_ptr[1:])
+    nbr = np.empty(int(row_ptr[-1]), dtype=np.int32)
+    _pair_pass(x, radius, cells, start, dims, skin, row_ptr, nbr, True)
+    return row_ptr, nbr
+
+
+@njit(cache=True)
+def transpose_list(row_ptr, nbr, n):
+    """CSR of the list by second member: for particle j, the pair slots k with nbr[k] == j."""
+    col_ptr = np.zeros(n + 1, dtype=np.int64)
+    for k in range(nbr.shape[0]):
+        col_ptr[nbr[k] + 1] += 1
+    for j in range(n):
+        col_ptr[j + 1] += col_ptr[j]
+    fill = col_ptr[:-1].copy()
+    col_k = np.empty(nbr.shape[0], dtype=np.int32)
+    for i in range(n):
+        for k in range(row_ptr[i], row_ptr[i + 1]):
+            j = nbr[k]
+            col_k[fill[j]] = k
+            fill[j] += 1
+    return col_ptr, col_k
+
+
+@njit(cache=True, parallel=True)
+def carry_pair_history(row_ptr, nbr, perm, old_row_ptr, old_nbr, old_hist, new_hist):
+    """Copy per-pair history (antisymmetric vectors) from the old list into the new one.
+
+    ``perm[new] = old`` index (−1 for a particle that did not exist). Swapped pairs get
+    the negated history.
+    """
+    n = row_ptr.shape[0] - 1
+    w = old_hist.shape[1]
+    for i in prange(n):
+        oi = perm[i]
+        for k in range(row_ptr[i], row_ptr[i + 1]):
+            for c in range(w):
+                new_hist[k, c] = 0.0
+            if oi < 0:
+                continue
+            oj = perm[nbr[k]]
+            if oj < 0:
+                continue
+            if oi < oj:
+                a, b, sgn = oi, oj, 1.0
+            else:
+                a, b, sgn = oj, oi, -1.0
+            for q in range(old_row_ptr[a], old_row_ptr[a + 1]):
+                if old_nbr[q] == b:
+                    for c in range(w):
+                        new_hist[k, c] = sgn * old_hist[q, c]
+                    break
+
+
+@njit(cache=True, parallel=True)
+def _wall_pass(x, radius, skin, prim_types, prims, cand_prims, row_ptr, out, fill):
+    """Count or write, per particle, the primitives closer than radius + skin.
+
+    ``cand_prims`` restricts the test to a subset (all primitives for now).
+    """
+    n = x.shape[0]
+    counts = np.zeros(n, dtype=np.int64)
+    for i in prange(n):
+        m = 0
+        base = row_ptr[i] if fill else 0
+        lim = radius[i] + skin
+        for q in range(cand_prims.shape[0]):
+            p = cand_prims[q]
+            d = primitive_distance(prim_types[p], prims[p], x[i, 0], x[i, 1], x[i, 2])[0]
+            if d < lim:
+                if fill:
+                    out[base + m] = p
+                m += 1
+        counts[i] = m
+    return counts
+
+
+def build_wall_list(x, radius, skin, prim_types, prims):
+    n = x.shape[0]
+    cand = np.arange(prims.shape[0], dtype=np.int32)
+    dummy_ptr = np.zeros(n + 1, dtype=np.int64)
+    dummy = np.zeros(0, dtype=np.int32)
+    if prims.shape[0] == 0:
+        return np.zeros(n + 1, dtype=np.int64), dummy
+    counts = _wall_pass(x, radius, skin, prim_types, prims, cand, dummy_ptr, dummy, False)
+    row_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=row_ptr[1:])
+    out = np.empty(int(row_ptr[-1]), dtype=np.int32)
+    _wall_pass(x, radius, skin, prim_types, prims, cand, row_ptr, out, True)
+    return row_ptr, out
+
+
+@njit(cache=True, parallel=True)
+def carry_wall_history(row_ptr, prim, perm, old_row_ptr, old_prim, old_hist, new_hist):
+    n = row_ptr.shape[0] - 1
+    w = old_hist.shape[1]
+    for i in prange(n):
+        oi = perm[i]
+        for k in range(row_ptr[i], row_ptr[i + 1]):
+            for c in range(w):
+                new_hist[k, c] = 0.0
+            if oi < 0:
+                continue
+            p = prim[k]
+            for q in range(old_row_ptr[oi], old_row_ptr[oi + 1]):
+                if old_prim[q] == p:
+                    for c in range(w):
+                        new_hist[k, c] = old_hist[q, c]
+                    break
+
+
+class GridSpec:
+    """A uniform cell grid over the domain [lo, hi] with cells of at least ``min_cell``.
+
+    The number of cells is capped (``max_cells``) by enlarging the cells, so a huge
+    domain with few particles does not allocate a huge grid.
+    """
+
+    def __init__(self, lo, hi, min_cell: float, max_cells: int):
+        lo = np.asarray(lo, dtype=float)
+        hi = np.asarray(hi, dtype=float)
+        size = hi - lo
+        cell = float(min_cell)
+        while True:
+            dims = np.maximum(1, np.ceil(size / cell)).astype(np.int64)
+            if int(np.prod(dims)) <= max_cells:
+                break
+            cell *= 1.25
+        self.lo = lo
+        self.hi = hi
+        self.cell = cell
+        self.inv_cell = 1.0 / cell
+        self.dims = dims
+        self.n_cells = int(np.prod(dims))

@@ -1,0 +1,74 @@
+"""Material-pair tables: the only place where parameter records become kernel arrays."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from plugdem.engine import contacts as C
+from plugdem.materials import (
+    ROLLING_MODEL_CODES,
+    Interaction,
+    Material,
+    effective_shear_modulus,
+    effective_youngs_modulus,
+)
+
+
+def pair_key(a: str, b: str) -> tuple[str, str]:
+    """Order-independent key of a material pair."""
+    return (a, b) if a <= b else (b, a)
+
+
+def normalise_interactions(
+    materials: Sequence[Material], interactions: Mapping[tuple[str, str], Interaction]
+) -> dict[tuple[str, str], Interaction]:
+    """Check names and return the interactions keyed by ordered pair names."""
+    names = [m.name for m in materials]
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise ValueError(f"materials: names must be unique; repeated: {dup}")
+    out: dict[tuple[str, str], Interaction] = {}
+    for key, inter in interactions.items():
+        if not (isinstance(key, tuple) and len(key) == 2):
+            raise ValueError(f"interactions: keys must be (material, material) pairs, got {key!r}")
+        for name in key:
+            if name not in names:
+                raise ValueError(
+                    f"interactions: unknown material {name!r} in pair {key!r}; known: {names}"
+                )
+        if not isinstance(inter, Interaction):
+            inter = Interaction.model_validate(inter)
+        k = pair_key(*key)
+        if k in out and out[k] != inter:
+            raise ValueError(f"interactions: pair {k} given twice with different values")
+        out[k] = inter
+    return out
+
+
+def pair_table(
+    materials: Sequence[Material], interactions: Mapping[tuple[str, str], Interaction]
+) -> np.ndarray:
+    """(n_mat, n_mat, N_PAIR_PARAMS) float64 table; NaN rows mark pairs without interaction.
+
+    Columns: E*, G*, β, μ_s, μ_r, rolling model code, η_r, k_r prefactor.
+    """
+    n = len(materials)
+    table = np.full((n, n, C.N_PAIR_PARAMS), np.nan)
+    for a in range(n):
+        for b in range(n):
+            inter = interactions.get(pair_key(materials[a].name, materials[b].name))
+            if inter is None:
+                continue
+            row = table[a, b]
+            row[C.P_ESTAR] = effective_youngs_modulus(materials[a], materials[b])
+            row[C.P_GSTAR] = effective_shear_modulus(materials[a], materials[b])
+            row[C.P_BETA] = inter.beta
+            row[C.P_MU_S] = inter.static_friction
+            row[C.P_MU_R] = inter.rolling_friction
+            model = inter.rolling_model if inter.rolling_friction > 0 else "none"
+            row[C.P_ROLL_MODEL] = ROLLING_MODEL_CODES[model]
+            row[C.P_ETA_R] = inter.rolling_damping
+            row[C.P_KR_FACTOR] = inter.rolling_stiffness_factor
+    return table

@@ -1,0 +1,762 @@
+"""``Simulation``: owns the particle state, walls, neighbour lists and contact history.
+
+Example:
+    >>> from plugdem import Material, Interaction, Simulation
+    >>> glass = Material(name="glass", density=2500, youngs_modulus=5e9, poisson=0.25)
+    >>> sim = Simulation(materials=[glass],
+    ...                  interactions={("glass", "glass"): Interaction(restitution=0.5,
+    ...                                                                static_friction=0.3)})
+    >>> ids = sim.add_particles([[0, 0, 0.01]], [0.001], material="glass")
+    >>> sim.add_plane([0, 0, 0], [0, 0, 1], material="glass", name="floor")
+    >>> sim.run(duration=0.05)
+    >>> round(float(sim.walls["floor"].force[2]), 4)  # the sphere's weight, N
+    -0.0001
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import tempfile
+import time as _time
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+
+import numba
+import numpy as np
+
+from plugdem.engine import integrate as I
+from plugdem.engine import neighbors as NB
+from plugdem.engine.params import normalise_interactions, pair_table
+from plugdem.engine.state import FIX_ROTATION, FIX_TRANSLATION, ParticleState, ParticleView
+from plugdem.engine.walls import (
+    PRIM_PLANE,
+    PRIM_TRI,
+    PRIM_WIDTH,
+    Wall,
+    plane_primitive,
+    rect_primitive,
+    triangle_primitives,
+)
+from plugdem.materials import ROLLING_MODEL_CODES, ContactOptions, Interaction, Material
+
+
+class SimulationError(RuntimeError):
+    """A simulation stopped because its state became invalid.
+
+    Attributes: ``step``, ``time``, ``particle_id``, ``cause`` (``nan``, ``escape``,
+    ``speed``) and ``checkpoint`` (path of the state written for inspection, or None).
+    """
+
+    def __init__(self, message, *, step, time, particle_id, cause, checkpoint=None):
+        super().__init__(message)
+        self.step = step
+        self.time = time
+        self.particle_id = particle_id
+        self.cause = cause
+        self.checkpoint = checkpoint
+
+
+_CAUSES = {I.STATUS_NAN: "nan", I.STATUS_ESCAPE: "escape", I.STATUS_SPEED: "speed"}
+
+
+class Simulation:
+    """A DEM simulation of spheres and walls with Hertz-Mindlin (no slip) contacts.
+
+    Args:
+        materials: the materials of particles and walls.
+        interactions: contact parameters per material pair, ``{(a, b): Interaction}``;
+            every pair that can touch needs one.
+        gravity: acceleration (m/s²).
+        dt: time step (s); ``None`` → 20 % of the Rayleigh time of the smallest
+            particle (fixed when the simulation first runs). A user Δt above 40 % of the
+            Rayleigh time warns; above 100 % it is refused as unstable.
+        options: global contact-law switches (:class:`plugdem.ContactOptions`).
+        skin: Verlet skin (m); ``None`` → the smallest particle radius.
+        domain: ``(lo, hi)`` corners (m). Particles leaving it stop the run (or are
+            removed, ``on_escape="remove"``). ``None`` → the bounding box of particles
+            and bounded walls at the first run, enlarged by half its size on each side.
+        max_speed: a particle faster than this (m/s) stops the run as unstable.
+        threads: numba threads for this simulation (``None``: numba's default).
+        wall_record_every: steps between samples of each wall's history.
+        failure_dir: where the state is written when a run fails (default: a
+            ``plugdem-failures`` folder in the system temp dir).
+    """
+
+    def __init__(
+        self,
+        materials: Sequence[Material],
+        interactions: Mapping[tuple[str, str], Interaction],
+        gravity=(0.0, 0.0, -9.81),
+        dt: float | None = None,
+        options: ContactOptions | None = None,
+        skin: float | None = None,
+        domain=None,
+        max_speed: float = 100.0,
+        threads: int | None = None,
+        on_escape: str = "error",
+        wall_record_every: int = 100,
+        failure_dir: str | None = None,
+    ):
+        self.materials = [m if isinstance(m, Material) else Material.model_validate(m)
+                          for m in materials]
+        if not self.materials:
+            raise ValueError("materials: give at least one Material")
+        self.material_names = [m.name for m in self.materials]
+        self.interactions = normalise_interactions(self.materials, interactions)
+        self._table = pair_table(self.materials, self.interactions)
+        self.options = options or ContactOptions()
+        self.gravity = np.asarray(gravity, dtype=float).reshape(3)
+        if dt is not None and not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be a positive time step in seconds, got {dt}")
+        self._dt_user = dt
+        self._dt: float | None = None
+        if skin is not None and not skin > 0:
+            raise ValueError(f"skin must be > 0 (m), got {skin}")
+        self._skin_user = skin
+        self._domain_user = None if domain is None else (
+            np.asarray(domain[0], float).reshape(3), np.asarray(domain[1], float).reshape(3))
+        if not max_speed > 0:
+            raise ValueError(f"max_speed must be > 0 (m/s), got {max_speed}")
+        self.max_speed = float(max_speed)
+        if on_escape not in ("error", "remove"):
+            raise ValueError(f"on_escape must be 'error' or 'remove', got {on_escape!r}")
+        self.on_escape = on_escape
+        if threads is not None and not (1 <= threads <= numba.config.NUMBA_NUM_THREADS):
+            raise ValueError(
+                f"threads must be in 1..{numba.config.NUMBA_NUM_THREADS}, got {threads}")
+        self.threads = threads
+        self.wall_record_every = int(wall_record_every)
+        self.failure_dir = failure_dir
+
+        self._state = ParticleState()
+        self.particles = ParticleView(self)
+        self.walls: dict[str, Wall] = {}
+        self._wall_list: list[Wall] = []
+        self.step_count = 0
+        self._time0 = 0.0
+        self.rebuild_count = 0
+        self.removed_ids: list[int] = []
+        self._lists_valid = False
+        self._map_to_list: np.ndarray | None = None  # current slot -> slot of the last list
+        self._id_order_cache: np.ndarray | None = None
+        self._prepared = False
+        self._lists: dict[str, np.ndarray] = {}
+        self._walls_dirty = True
+
+    # ------------------------------------------------------------------ building
+    def material_index(self, name: str) -> int:
+        try:
+            return self.material_names.index(name)
+        except ValueError:
+            raise ValueError(
+                f"unknown material {name!r}; known: {self.material_names}") from None
+
+    def add_particles(self, positions, radii, material: str, velocities=None,
+                      angular_velocities=None, contact_radii=None, fixed=None) -> np.ndarray:
+        """Add spheres; returns their ids.
+
+        Args:
+            positions: (n, 3) centres, m.  radii: (n,) or scalar, m.
+            material: material name.  velocities, angular_velocities: (n, 3), m/s, rad/s.
+            contact_radii: (n,) or scalar ≥ radius (m): the range in which bonds form.
+            fixed: None, "translation", "rotation", "all", or an (n,) array of flags; a
+                held degree of freedom keeps its current velocity (zero unless set).
+        """
+        x = np.array(positions, dtype=float, ndmin=2)
+        if x.ndim != 2 or x.shape[1] != 3:
+            raise ValueError(f"positions must have shape (n, 3), got {np.shape(positions)}")
+        n = x.shape[0]
+        r = np.broadcast_to(np.asarray(radii, dtype=float), (n,)).copy()
+        if not np.all(np.isfinite(x)):
+            raise ValueError("positions contain NaN or infinite values")
+        if not np.all(r > 0) or not np.all(np.isfinite(r)):
+            bad = np.flatnonzero(~(r > 0) | ~np.isfinite(r))[:5]
+            raise ValueError(f"radii must be finite and > 0; bad entries {bad.tolist()}: "
+                             f"{r[bad].tolist()}")
+        mi = self.material_index(material)
+        v = self._vec(velocities, n, "velocities")
+        w = self._vec(angular_velocities, n, "angular_velocities")
+        rc = r.copy() if contact_radii is None else np.broadcast_to(
+            np.asarray(contact_radii, dtype=float), (n,)).copy()
+        if np.any(rc < r * (1 - 1e-12)):
+            raise ValueError("contact_radii must be ≥ radii (the physical radius)")
+        flags = self._flags(fixed, n)
+        rho = np.full(n, self.materials[mi].density)
+        if self._prepared and self._dt is not None:
+            self._check_new_particle_dt(r, mi)
+        ids = self._state.append(x, r, mi, rho, v, w, rc, flags)
+        self._invalidate(appended=n)
+        return ids
+
+    @staticmethod
+    def _vec(a, n, what):
+        if a is None:
+            return np.zeros((n, 3))
+        out = np.array(np.broadcast_to(np.asarray(a, dtype=float), (n, 3)))
+        if not np.all(np.isfinite(out)):
+            raise ValueError(f"{what} contain NaN or infinite values")
+        return out
+
+    @staticmethod
+    def _flags(fixed, n):
+        named = {None: 0, "none": 0, "translation": FIX_TRANSLATION, "rotation": FIX_ROTATION,
+                 "all": FIX_TRANSLATION | FIX_ROTATION}
+        if isinstance(fixed, str) or fixed is None:
+            if fixed not in named:
+                raise ValueError(f"fixed must be one of {list(named)[1:]} or flags, got {fixed!r}")
+            return np.full(n, named[fixed], dtype=np.uint8)
+        return np.broadcast_to(np.asarray(fixed, dtype=np.uint8), (n,)).copy()
+
+    def _invalidate(self, appended: int = 0) -> None:
+        """Mark the lists stale; keep the map from current slots to the last list's slots."""
+        if "row_ptr" in self._lists:
+            n_old = len(self._state) - appended
+            prev = self._map_to_list if self._map_to_list is not None else np.arange(
+                n_old, dtype=np.int64)
+            self._map_to_list = np.concatenate([prev[:n_old], np.full(appended, -1, np.int64)])
+        self._lists_valid = False
+        self._id_order_cache = None
+
+    def add_plane(self, point, normal, material: str, name: str | None = None) -> Wall:
+        """An infinite plane; particles live on the side its normal points to."""
+        pt, row = plane_primitive(point, normal)
+        return self._add_wall(name, material, "plane", [pt], [row], center=row[0:3])
+
+    def add_rectangle(self, center, normal, width: float, length: float, material: str,
+                      u_direction=None, name: str | None = None) -> Wall:
+        """A bounded rectangular plate (two-sided), ``width`` along ``u_direction``."""
+        n = np.asarray(normal, dtype=float)
+        if u_direction is None:
+            trial = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 * np.linalg.norm(n) else np.array(
+                [0, 1.0, 0])
+            u_direction = trial
+        pt, row = rect_primitive(center, normal, u_direction, 0.5 * width, 0.5 * length)
+        return self._add_wall(name, material, "rectangle", [pt], [row], center=row[0:3])
+
+    def add_mesh(self, mesh, material: str, name: str | None = None, center=None) -> Wall:
+        """A triangle-mesh wall (``TriangleMesh`` or an object with vertices and faces)."""
+        verts = np.asarray(mesh.vertices, dtype=float)
+        faces = np.asarray(mesh.faces, dtype=np.int64)
+        rows = triangle_primitives(verts, faces)
+        c = verts.mean(axis=0) if center is None else np.asarray(center, float)
+        wall = self._add_wall(name, material, "mesh", [PRIM_TRI] * len(rows), rows, center=c)
+        wall.mesh_vertices_ref = verts.copy()
+        wall.mesh_faces = faces.copy()
+        return wall
+
+    def _add_wall(self, name, material, kind, types, rows, center) -> Wall:
+        self.material_index(material)
+        if name is None:
+            name = f"{kind}{len(self._wall_list)}"
+        if name in self.walls:
+            raise ValueError(f"a wall named {name!r} exists already")
+        wall = Wall(name, material, kind, types, np.asarray(rows), center)
+        self.walls[name] = wall
+        self._wall_list.append(wall)
+        self._walls_dirty = True
+        self._invalidate()
+        return wall
+
+    # ------------------------------------------------------------------ set state
+    def _slots(self, ids):
+        if ids is None:
+            return self._id_order()
+        ids = np.asarray(ids, dtype=np.int64).reshape(-1)
+        pos = np.searchsorted(self._state.ids[self._id_order()], ids)
+        order = self._id_order()
+        ok = (pos < len(order)) & (self._state.ids[order[np.minimum(pos, len(order) - 1)]] == ids)
+        if not np.all(ok):
+            raise ValueError(f"unknown particle ids {ids[~ok][:5].tolist()}")
+        return order[pos]
+
+    def set_velocities(self, velocities, ids=None) -> None:
+        s = self._slots(ids)
+        self._state.v[s] = self._vec(velocities, len(s), "velocities")
+
+    def set_angular_velocities(self, omegas, ids=None) -> None:
+        s = self._slots(ids)
+        self._state.w[s] = self._vec(omegas, len(s), "angular_velocities")
+
+    def set_positions(self, positions, ids=None) -> None:
+        s = self._slots(ids)
+        self._state.x[s] = self._vec(positions, len(s), "positions")
+        self._invalidate()
+
+    def set_external_forces(self, forces, ids=None, torques=None) -> None:
+        """Constant external force (N) and torque (N·m) on particles, added every step."""
+        s = self._slots(ids)
+        self._state.fext[s] = self._vec(forces, len(s), "forces")
+        if torques is not None:
+            self._state.text[s] = self._vec(torques, len(s), "torques")
+
+    def set_fixed(self, fixed, ids=None) -> None:
+        s = self._slots(ids)
+        self._state.flags[s] = self._flags(fixed, len(s))
+
+    def remove_particles(self, ids) -> None:
+        s = self._slots(ids)
+        keep = np.ones(len(self._state), dtype=bool)
+        keep[s] = False
+        self.removed_ids.extend(self._state.ids[s].tolist())
+        self._keep(keep)
+
+    def _keep(self, keep):
+        idx = np.flatnonzero(keep)
+        if "row_ptr" in self._lists:
+            prev = self._map_to_list if self._map_to_list is not None else np.arange(
+                len(self._state), dtype=np.int64)
+            self._map_to_list = prev[idx]
+        self._state.take(idx)
+        self._lists_valid = False
+        self._id_order_cache = None
+
+    def _id_order(self) -> np.ndarray:
+        if self._id_order_cache is None:
+            self._id_order_cache = np.argsort(self._state.ids, kind="stable")
+        return self._id_order_cache
+
+    # ------------------------------------------------------------------ time step
+    def rayleigh_time(self) -> float:
+        """Smallest Rayleigh time T_R over the particles present (s)."""
+        st = self._state
+        if len(st) == 0:
+            raise ValueError("rayleigh_time: no particles yet")
+        best = math.inf
+        for mi in np.unique(st.material):
+            mat = self.materials[int(mi)]
+            rmin = float(st.radius[st.material == mi].min())
+            best = min(best, I.rayleigh_time(rmin, mat.density, mat.G, mat.poisson))
+        return best
+
+    @property
+    def dt(self) -> float:
+        """The time step (s)."""
+        if self._dt is not None:
+            return self._dt
+        if self._dt_user is not None:
+            return float(self._dt_user)
+        return 0.2 * self.rayleigh_time()
+
+    def _fix_dt(self) -> None:
+        tr = self.rayleigh_time()
+        if self._dt_user is None:
+            self._dt = 0.2 * tr
+            return
+        ratio = self._dt_user / tr
+        if ratio > 1.0:
+            raise ValueError(
+                f"dt={self._dt_user:.3e} s is {ratio:.0%} of the Rayleigh time "
+                f"T_R={tr:.3e} s of the smallest particle: unstable. Use dt ≤ 0.4 T_R "
+                f"({0.4 * tr:.3e} s), or dt=None for 0.2 T_R")
+        if ratio > 0.4:
+            warnings.warn(
+                f"dt={self._dt_user:.3e} s is {ratio:.0%} of the Rayleigh time "
+                f"({tr:.3e} s); EDEM's stable range is 10–40 %", stacklevel=3)
+        self._dt = float(self._dt_user)
+
+    def _check_new_particle_dt(self, radii, mi) -> None:
+        mat = self.materials[mi]
+        tr = I.rayleigh_time(float(radii.min()), mat.density, mat.G, mat.poisson)
+        if self._dt > tr:
+            raise ValueError(
+                f"new particles of radius {radii.min():.3e} m have a Rayleigh time "
+                f"{tr:.3e} s below the running dt={self._dt:.3e} s: unstable")
+
+    @property
+    def time(self) -> float:
+        """Simulated time (s)."""
+        return self._time0 + self.step_count * (self._dt or 0.0)
+
+    # ------------------------------------------------------------------ preparation
+    def _prepare(self) -> None:
+        st = self._state
+        if len(st) == 0:
+            raise ValueError("the simulation has no particles; call add_particles first")
+        if self._dt is None:
+            self._fix_dt()
+        used = set(np.unique(st.material).tolist())
+        for a in used:
+            for b in used:
+                self._require_pair(a, b)
+            for wall in self._wall_list:
+                self._require_pair(a, self.material_index(wall.material))
+        if self._walls_dirty:
+            self._pack_walls()
+        if not self._prepared:
+            self._skin = float(self._skin_user) if self._skin_user else float(st.radius.min())
+            self._set_domain()
+            self._prepared = True
+        if not self._lists_valid:
+            self._rebuild()
+
+    def _require_pair(self, a, b):
+        if np.isnan(self._table[a, b, 0]):
+            raise ValueError(
+                f"no Interaction given for materials ({self.material_names[a]!r}, "
+                f"{self.material_names[b]!r}), which can touch")
+
+    def _set_domain(self) -> None:
+        if self._domain_user is not None:
+            lo, hi = self._domain_user
+            if np.any(hi <= lo):
+                raise ValueError(f"domain: hi must exceed lo, got lo={lo}, hi={hi}")
+            self._lo, self._hi = lo.copy(), hi.copy()
+            return
+        st = self._state
+        pts = [st.x - st.radius[:, None], st.x + st.radius[:, None]]
+        for wall in self._wall_list:
+            if wall.kind != "plane":
+                g = wall.current_primitives()
+                pts.append(g[:, 0:3])
+                if wall.kind == "mesh":
+                    pts.append(g[:, 3:6])
+                    pts.append(g[:, 6:9])
+                else:
+                    for su in (-1, 1):
+                        for sv in (-1, 1):
+                            pts.append(g[:, 0:3] + su * g[:, 12:13] * g[:, 6:9]
+                                       + sv * g[:, 13:14] * g[:, 9:12])
+        allp = np.concatenate(pts)
+        lo, hi = allp.min(axis=0), allp.max(axis=0)
+        size = np.maximum(hi - lo, 4 * float(st.radius.max()))
+        self._lo = lo - 0.5 * size
+        self._hi = hi + 0.5 * size
+
+    def _pack_walls(self) -> None:
+        walls = self._wall_list
+        nw = len(walls)
+        types, refs, owner, start = [], [], [], [0]
+        for k, wall in enumerate(walls):
+            types.append(wall.prim_types)
+            refs.append(wall.prim_ref)
+            owner.append(np.full(len(wall.prim_types), k, dtype=np.int32))
+            start.append(start[-1] + len(wall.prim_types))
+        L = self._lists
+        L["prim_types"] = np.concatenate(types).astype(np.int32) if nw else np.zeros(0, np.int32)
+        L["prims_ref"] = np.ascontiguousarray(np.concatenate(refs)) if nw else np.zeros(
+            (0, PRIM_WIDTH))
+        L["prim_wall"] = np.concatenate(owner) if nw else np.zeros(0, np.int32)
+        L["wall_prim_start"] = np.asarray(start, dtype=np.int64)
+        L["wall_mat"] = np.array([self.material_index(w.material) for w in walls], dtype=np.int32)
+        L["wall_center_ref"] = np.array([w.center_ref for w in walls]).reshape(nw, 3)
+        L["wall_center"] = np.array([w.center for w in walls]).reshape(nw, 3)
+        L["wall_rot"] = np.array([w.rotation for w in walls]).reshape(nw, 3, 3)
+        L["wall_vel"] = np.array([w.velocity for w in walls]).reshape(nw, 3)
+        L["wall_omega"] = np.array([w.angular_velocity for w in walls]).reshape(nw, 3)
+        L["wall_moving"] = np.zeros(nw, dtype=np.bool_)
+        L["wall_disp"] = np.zeros(nw)
+        L["wall_f"] = np.zeros((nw, 3))
+        L["wall_t"] = np.zeros((nw, 3))
+        ext = []
+        for w in walls:
+            g = w.prim_ref
+            if w.kind == "plane":
+                ext.append(0.0)
+            else:
+                pts = np.concatenate([g[:, 0:3], g[:, 3:6], g[:, 6:9]]) if w.kind == "mesh" \
+                    else g[:, 0:3]
+                e = float(np.linalg.norm(pts - w.center_ref, axis=1).max())
+                if w.kind == "rectangle":
+                    e += float(np.hypot(g[:, 12], g[:, 13]).max())
+                ext.append(e)
+        L["wall_extent"] = np.asarray(ext, dtype=float)
+        L["prims"] = L["prims_ref"].copy()
+        self._sync_walls_to_arrays()
+        self._walls_dirty = False
+
+    def _sync_walls_to_arrays(self) -> None:
+        """Push the Python-side wall poses and velocities into the kernel arrays."""
+        L = self._lists
+        for k, w in enumerate(self._wall_list):
+            L["wall_center"][k] = w.center
+            L["wall_center_ref"][k] = w.center_ref
+            L["wall_rot"][k] = w.rotation
+            L["wall_vel"][k] = w.velocity
+            L["wall_omega"][k] = w.angular_velocity
+            L["wall_moving"][k] = bool(np.any(w.velocity != 0) or np.any(w.angular_velocity != 0))
+            I.update_primitives(k, L["wall_center"], L["wall_center_ref"], L["wall_rot"],
+                                L["wall_prim_start"], L["prim_types"], L["prims_ref"], L["prims"])
+
+    def _sync_walls_from_arrays(self) -> None:
+        L = self._lists
+        for k, w in enumerate(self._wall_list):
+            w.center = L["wall_center"][k].copy()
+            w.rotation = L["wall_rot"][k].copy()
+            w.force = L["wall_f"][k].copy()
+            w.torque = L["wall_t"][k].copy()
+
+    # ------------------------------------------------------------------ neighbour lists
+    def _rebuild(self) -> None:
+        st = self._state
+        L = self._lists
+        n = len(st)
+        rmax = float(st.radius.max())
+        grid = NB.GridSpec(self._lo, self._hi, 2.0 * rmax + self._skin, max(8 * n, 4096))
+        cells = NB.cell_indices(st.x, grid.lo, grid.inv_cell, grid.dims)
+        order = np.argsort(cells, kind="stable")
+        # slot map into the previous list (for history carry-over)
+        if self._map_to_list is not None:
+            prev_map = self._map_to_list
+        elif "row_ptr" in L:
+            prev_map = np.arange(n, dtype=np.int64)
+        else:
+            prev_map = np.full(n, -1, dtype=np.int64)
+        perm = prev_map[order].astype(np.int64)
+        st.take(order)
+        sorted_cells = cells[order]
+        start = NB.cell_starts(sorted_cells, grid.n_cells)
+        row_ptr, nbr = NB.build_half_list(st.x, st.radius, sorted_cells, start, grid.dims,
+                                          self._skin)
+        use_rhist = self._uses_model("epsd")
+        hist = np.zeros((len(nbr), 3))
+        rhist = np.zeros((len(nbr), 3) if use_rhist else (0, 3))
+        if "row_ptr" in L:
+            NB.carry_pair_history(row_ptr, nbr, perm, L["row_ptr"], L["nbr"], L["hist"], hist)
+            if use_rhist and L["rhist"].shape[0] == L["hist"].shape[0]:
+                NB.carry_pair_history(row_ptr, nbr, perm, L["row_ptr"], L["nbr"], L["rhist"],
+                                      rhist)
+        col_ptr, col_k = NB.transpose_list(row_ptr, nbr, n)
+        L.update(row_ptr=row_ptr, nbr=nbr, hist=hist, rhist=rhist, col_ptr=col_ptr, col_k=col_k,
+                 pf=np.zeros((len(nbr), 3)), pt=np.zeros((len(nbr), 3)), pr=np.zeros(len(nbr)))
+        # wall slots
+        wrow_ptr, wprim = NB.build_wall_list(st.x, st.radius, self._skin, L["prim_types"],
+                                             L["prims"])
+        whist = np.zeros((len(wprim), 3))
+        wrhist = np.zeros((len(wprim), 3) if use_rhist else (0, 3))
+        if "wrow_ptr" in L and len(wprim):
+            NB.carry_wall_history(wrow_ptr, wprim, perm, L["wrow_ptr"], L["wprim"], L["whist"],
+                                  whist)
+            if use_rhist and L["wrhist"].shape[0] == L["whist"].shape[0]:
+                NB.carry_wall_history(wrow_ptr, wprim, perm, L["wrow_ptr"], L["wprim"],
+                                      L["wrhist"], wrhist)
+        L.update(wrow_ptr=wrow_ptr, wprim=wprim, whist=whist, wrhist=wrhist,
+                 wforce=np.zeros((len(wprim), 3)), wtorque=np.zeros((len(wprim), 3)))
+        L["wall_disp"][:] = 0.0
+        self._x_ref = st.x.copy()
+        nb = (n + I.BLOCK - 1) // I.BLOCK
+        self._blocks = (np.zeros(nb), np.zeros(nb, dtype=np.int64), np.zeros(nb, dtype=np.int64))
+        self._map_to_list = None
+        self._lists_valid = True
+        self._id_order_cache = None
+        self.rebuild_count += 1
+
+    def _uses_model(self, name: str) -> bool:
+        code = ROLLING_MODEL_CODES[name]
+        col = self._table[:, :, 5]
+        return bool(np.any(col[~np.isnan(col)] == code))
+
+    # ------------------------------------------------------------------ running
+    def run(self, duration: float | None = None, steps: int | None = None,
+            callback: Callable | None = None, every: int | None = None,
+            progress: bool | None = None, until: Callable | None = None,
+            check_every: int = 100) -> int:
+        """Advance the simulation by ``duration`` seconds or ``steps`` steps.
+
+        Args:
+            callback: ``fn(sim)`` called every ``every`` steps (and at the end).
+            progress: show a progress bar (default: when stderr is a terminal).
+            until: ``fn(sim) -> bool`` checked every ``check_every`` steps; the run stops
+                early when it returns True.
+
+        Returns the number of steps taken.
+        """
+        self._prepare()
+        dt = self._dt
+        if (duration is None) == (steps is None):
+            raise ValueError("run: give exactly one of duration (s) or steps")
+        if steps is None:
+            if not duration >= 0:
+                raise ValueError(f"run: duration must be ≥ 0 s, got {duration}")
+            steps = int(round(duration / dt))
+        if steps < 0:
+            raise ValueError(f"run: steps must be ≥ 0, got {steps}")
+        if every is not None and every < 1:
+            raise ValueError(f"run: every must be ≥ 1 step, got {every}")
+        if progress is None:
+            progress = sys.stderr.isatty() and steps * max(len(self._state), 1) > 5e7
+        bar = _Progress(steps, enabled=progress)
+        done = 0
+        try:
+            while done < steps:
+                chunk = steps - done
+                for period in (every, check_every if until else None,
+                               self._motion_period(), self.wall_record_every, 2000):
+                    if period:
+                        chunk = min(chunk, period - (self.step_count % period))
+                self._apply_motions()
+                k = self._advance(chunk)
+                done += k
+                bar.update(k)
+                sc = self.step_count
+                if self.wall_record_every and sc % self.wall_record_every == 0:
+                    for wall in self._wall_list:
+                        wall._record(self.time)
+                if callback is not None and every and sc % every == 0:
+                    callback(self)
+                if until is not None and sc % check_every == 0 and until(self):
+                    break
+        finally:
+            bar.close()
+        return done
+
+    def step(self, n: int = 1) -> None:
+        """Advance exactly ``n`` steps."""
+        self.run(steps=n, progress=False)
+
+    def _motion_period(self) -> int | None:
+        periods = [w.motion.every for w in self._wall_list if w.motion is not None]
+        return min(periods) if periods else None
+
+    def _apply_motions(self) -> None:
+        changed = False
+        for wall in self._wall_list:
+            if wall.motion is not None:
+                wall.motion.apply(wall, self)
+                changed = True
+        if changed:
+            self._sync_walls_to_arrays()
+
+    def _advance(self, n_steps: int) -> int:
+        """Run up to n_steps compiled steps, handling rebuilds and failures."""
+        if self.threads is not None:
+            numba.set_num_threads(self.threads)
+        done = 0
+        while done < n_steps:
+            if not self._lists_valid:
+                self._rebuild()
+            st, L = self._state, self._lists
+            k, status, culprit = I.advance(
+                n_steps - done,
+                st.x, st.v, st.w, st.f, st.t, st.roll_s, st.radius, st.mass, st.inv_mass,
+                st.inv_inertia, st.material, st.flags, st.fext, st.text, self._x_ref,
+                L["row_ptr"], L["nbr"], L["hist"], L["rhist"], L["pf"], L["pt"], L["pr"],
+                L["col_ptr"], L["col_k"],
+                L["wrow_ptr"], L["wprim"], L["whist"], L["wrhist"], L["wforce"], L["wtorque"],
+                L["prim_types"], L["prim_wall"], L["prims"], L["prims_ref"], L["wall_mat"],
+                L["wall_center"], L["wall_center_ref"], L["wall_rot"], L["wall_vel"],
+                L["wall_omega"], L["wall_moving"], L["wall_prim_start"], L["wall_extent"],
+                L["wall_disp"], L["wall_f"], L["wall_t"],
+                self._table, self.gravity, self._dt,
+                self.options.history_rotation == "project_keep_norm",
+                self.options.clamp_normal_force, self.options.friction_bound == "total",
+                self.options.rolling_limit_reversal,
+                self._skin, self._lo, self._hi, self.max_speed, *self._blocks,
+            )
+            done += k
+            self.step_count += k
+            self._sync_walls_from_arrays()
+            if status == I.STATUS_REBUILD:
+                self._lists_valid = False
+            elif status != I.STATUS_DONE:
+                if status == I.STATUS_ESCAPE and self.on_escape == "remove":
+                    self._remove_escaped()
+                    continue
+                self._fail(status, culprit)
+        return done
+
+    def _remove_escaped(self) -> None:
+        x = self._state.x
+        out = np.any((x < self._lo) | (x > self._hi), axis=1)
+        self.removed_ids.extend(self._state.ids[out].tolist())
+        self._keep(~out)
+
+    def _fail(self, status, culprit):
+        st = self._state
+        pid = int(st.ids[culprit])
+        cause = _CAUSES.get(int(status), "unknown")
+        pos = st.x[culprit].tolist()
+        vel = st.v[culprit].tolist()
+        why = {
+            "nan": "its state became NaN/inf (unstable time step or invalid parameters)",
+            "escape": f"it left the domain lo={self._lo.tolist()} hi={self._hi.tolist()}",
+            "speed": f"its speed exceeded max_speed={self.max_speed} m/s (runaway energy: "
+                     "time step too large for the stiffness, or overlapping insertion)",
+        }[cause]
+        path = self._write_failure_state()
+        raise SimulationError(
+            f"simulation stopped at step {self.step_count} (t={self.time:.6g} s): particle "
+            f"id {pid} at {pos} with velocity {vel}: {why}. State written to {path}",
+            step=self.step_count, time=self.time, particle_id=pid, cause=cause, checkpoint=path)
+
+    def _write_failure_state(self) -> str | None:
+        try:
+            folder = self.failure_dir or os.path.join(tempfile.gettempdir(), "plugdem-failures")
+            os.makedirs(folder, exist_ok=True)
+            path = os.path.join(folder, f"failure-step{self.step_count}-{os.getpid()}.npz")
+            tmp = path + ".tmp.npz"
+            np.savez(tmp, time=self.time, step=self.step_count, **self._state.arrays())
+            os.replace(tmp, path)
+            return path
+        except OSError:
+            return None
+
+    # ------------------------------------------------------------------ measurements
+    def kinetic_energy(self) -> float:
+        """Translational + rotational kinetic energy (J)."""
+        st = self._state
+        et = 0.5 * float(np.sum(st.mass * np.einsum("ij,ij->i", st.v, st.v)))
+        er = 0.5 * float(np.sum(np.einsum("ij,ij->i", st.w, st.w) / st.inv_inertia))
+        return et + er
+
+    def contact_pairs(self) -> dict[str, np.ndarray]:
+        """Particle–particle contacts now: ids, overlap (m) and unit normal from a to b."""
+        self._prepare()
+        st, L = self._state, self._lists
+        rows = np.repeat(np.arange(len(st)), np.diff(L["row_ptr"]))
+        cols = L["nbr"].astype(np.int64)
+        d = st.x[cols] - st.x[rows]
+        dist = np.linalg.norm(d, axis=1)
+        overlap = st.radius[rows] + st.radius[cols] - dist
+        c = overlap > 0
+        return {"id_a": st.ids[rows[c]], "id_b": st.ids[cols[c]], "overlap": overlap[c],
+                "normal": d[c] / dist[c, None]}
+
+    def coordination_number(self, exclude_rattlers: bool = False) -> float:
+        """Mean number of particle–particle contacts per particle (2 C / N).
+
+        With ``exclude_rattlers``, particles with fewer than 2 contacts are left out
+        (their contacts too), the usual mechanical coordination number.
+        """
+        pairs = self.contact_pairs()
+        n = len(self._state)
+        if not exclude_rattlers:
+            return 2.0 * len(pairs["overlap"]) / n
+        ids = np.concatenate([pairs["id_a"], pairs["id_b"]])
+        u, cnt = np.unique(ids, return_counts=True)
+        keep = set(u[cnt >= 2].tolist())
+        sel = [a in keep and b in keep for a, b in zip(pairs["id_a"], pairs["id_b"],
+                                                         strict=True)]
+        return 2.0 * int(np.sum(sel)) / max(len(keep), 1)
+
+    @property
+    def n_pairs_listed(self) -> int:
+        return int(self._lists["nbr"].shape[0]) if "nbr" in self._lists else 0
+
+    def summary(self) -> dict:
+        return {"particles": len(self._state), "walls": len(self._wall_list),
+                "time_s": self.time, "steps": self.step_count, "dt_s": self.dt,
+                "rebuilds": self.rebuild_count, "pairs_listed": self.n_pairs_listed}
+
+
+class _Progress:
+    def __init__(self, total, enabled):
+        self._bar = None
+        if enabled and total > 0:
+            from rich.progress import (BarColumn, Progress, TextColumn, TimeElapsedColumn,
+                                       TimeRemainingColumn)
+            self._bar = Progress(TextColumn("simulating"), BarColumn(),
+                                 TextColumn("{task.completed}/{task.total} steps"),
+                                 TimeElapsedColumn(), TimeRemainingColumn(), transient=True)
+            self._bar.start()
+            self._task = self._bar.add_task("run", total=total)
+        self._t0 = _time.perf_counter()
+
+    def update(self, k):
+        if self._bar is not None:
+            self._bar.update(self._task, advance=k)
+
+    def close(self):
+        if self._bar is not None:
+            self._bar.stop()

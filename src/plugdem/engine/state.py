@@ -1,0 +1,115 @@
+"""Particle state: a structure of contiguous float64 arrays, in the engine's internal order.
+
+The engine re-sorts particles in memory at every neighbour rebuild. ``ids`` holds each
+slot's stable particle id (the order of insertion); :class:`ParticleView` presents
+everything to users in ascending id order, so user code never sees the re-sorting.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+FIX_TRANSLATION = 1
+FIX_ROTATION = 2
+
+_VEC_FIELDS = ("x", "v", "w", "f", "t", "fext", "text")
+_SCALAR_FIELDS = ("radius", "contact_radius", "mass", "inv_mass", "inv_inertia", "roll_s")
+_INT_FIELDS = {"material": np.int32, "flags": np.uint8, "ids": np.int64}
+
+
+class ParticleState:
+    """Arrays of N spheres (internal order).
+
+    x, v, w (m, m/s, rad/s), f and t (contact force N and torque N·m of the last step),
+    fext, text (constant external force and torque), radius, contact_radius (m; decides
+    bonding), mass (kg), inv_mass, inv_inertia (1/(2/5 m R²)), material (index),
+    flags (bit 1: translation held, bit 2: rotation held), ids (stable ids).
+    """
+
+    def __init__(self):
+        for name in _VEC_FIELDS:
+            setattr(self, name, np.zeros((0, 3)))
+        for name in _SCALAR_FIELDS:
+            setattr(self, name, np.zeros(0))
+        for name, dt in _INT_FIELDS.items():
+            setattr(self, name, np.zeros(0, dtype=dt))
+        self.next_id = 0
+
+    def __len__(self) -> int:
+        return self.x.shape[0]
+
+    @property
+    def inertia(self) -> np.ndarray:
+        return 1.0 / self.inv_inertia
+
+    def append(self, positions, radii, material_index, densities, velocities, angular_velocities,
+               contact_radii, flags) -> np.ndarray:
+        n = positions.shape[0]
+        mass = densities * (4.0 / 3.0) * np.pi * radii**3
+        new = {
+            "x": positions, "v": velocities, "w": angular_velocities,
+            "f": np.zeros((n, 3)), "t": np.zeros((n, 3)),
+            "fext": np.zeros((n, 3)), "text": np.zeros((n, 3)),
+            "radius": radii, "contact_radius": contact_radii, "mass": mass,
+            "inv_mass": 1.0 / mass, "inv_inertia": 1.0 / (0.4 * mass * radii**2),
+            "roll_s": np.zeros(n),
+            "material": np.full(n, material_index, dtype=np.int32),
+            "flags": flags.astype(np.uint8),
+            "ids": np.arange(self.next_id, self.next_id + n, dtype=np.int64),
+        }
+        for name, arr in new.items():
+            cur = getattr(self, name)
+            setattr(self, name, np.ascontiguousarray(np.concatenate([cur, arr.astype(cur.dtype)])))
+        self.next_id += n
+        return new["ids"]
+
+    def take(self, index: np.ndarray) -> None:
+        """Reorder (or subset) every array: slot k ← old slot index[k]."""
+        for name in (*_VEC_FIELDS, *_SCALAR_FIELDS, *_INT_FIELDS):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[index]))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in (*_VEC_FIELDS, *_SCALAR_FIELDS, *_INT_FIELDS)}
+
+    def load_arrays(self, data: dict[str, np.ndarray], next_id: int) -> None:
+        for name in (*_VEC_FIELDS, *_SCALAR_FIELDS, *_INT_FIELDS):
+            setattr(self, name, np.ascontiguousarray(data[name]))
+        self.next_id = int(next_id)
+
+
+class ParticleView:
+    """Read access to the particles in ascending id order (copies, SI units).
+
+    Attributes: ``ids``, ``positions``, ``velocities``, ``angular_velocities``,
+    ``forces`` (contact forces of the last step), ``torques``, ``radii``,
+    ``contact_radii``, ``masses``, ``materials`` (material names). Writes go through
+    ``Simulation.set_velocities`` and friends.
+    """
+
+    def __init__(self, sim):
+        self._sim = sim
+
+    def _order(self) -> np.ndarray:
+        return self._sim._id_order()
+
+    def __len__(self) -> int:
+        return len(self._sim._state)
+
+    def _get(self, name):
+        return getattr(self._sim._state, name)[self._order()].copy()
+
+    ids = property(lambda s: s._get("ids"))
+    positions = property(lambda s: s._get("x"))
+    velocities = property(lambda s: s._get("v"))
+    angular_velocities = property(lambda s: s._get("w"))
+    forces = property(lambda s: s._get("f"))
+    torques = property(lambda s: s._get("t"))
+    radii = property(lambda s: s._get("radius"))
+    contact_radii = property(lambda s: s._get("contact_radius"))
+    masses = property(lambda s: s._get("mass"))
+    material_indices = property(lambda s: s._get("material"))
+
+    @property
+    def materials(self) -> np.ndarray:
+        names = np.array(self._sim.material_names, dtype=object)
+        return names[self.material_indices]

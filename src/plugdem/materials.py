@@ -1,0 +1,188 @@
+"""Validated parameter records: materials, pair interactions, bonds and contact options.
+
+All quantities are SI (kg/m³, Pa, m, N/m³). Derived quantities (Young's modulus from the
+shear modulus, the damping ratio β from the restitution coefficient, bond cross-section
+properties) are computed here, once, and read by the engine.
+
+Formulas follow ``spec/CONTACT_MODELS.md`` (EDEM-compatible Hertz-Mindlin):
+
+* E = 2 G (1 + ν)                                  (isotropic elasticity)
+* β = ln e / sqrt(ln² e + π²),  β = −1 for e = 0    (Tsuji, Tanaka & Ishida 1992)
+* 1/E* = (1 − ν_i²)/E_i + (1 − ν_j²)/E_j
+* 1/G* = (2 − ν_i)/G_i + (2 − ν_j)/G_j
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+RollingModel = Literal["edem_standard", "cdt", "epsd", "none"]
+
+#: integer codes of the rolling models used inside the compiled kernels
+ROLLING_MODEL_CODES: dict[str, int] = {"none": 0, "edem_standard": 1, "cdt": 2, "epsd": 3}
+
+
+class _Record(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+
+
+class Material(_Record):
+    """A solid's intrinsic properties (EDEM "bulk/equipment material").
+
+    Give exactly one of ``shear_modulus`` (G, Pa — what EDEM papers tabulate) and
+    ``youngs_modulus`` (E, Pa); the other follows from E = 2G(1 + ν).
+
+    Example:
+        >>> Material(name="substrate", density=541.87, shear_modulus=1e6, poisson=0.37).youngs_modulus
+        2740000.0
+    """
+
+    name: str = Field(min_length=1, description="unique material name")
+    density: float = Field(gt=0, lt=1e5, description="solid density ρ, kg/m³")
+    poisson: float = Field(ge=0.0, lt=0.5, description="Poisson's ratio ν, 0 ≤ ν < 0.5")
+    shear_modulus: float | None = Field(default=None, gt=0, description="shear modulus G, Pa")
+    youngs_modulus: float | None = Field(default=None, gt=0, description="Young's modulus E, Pa")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _one_modulus(cls, data):
+        if not isinstance(data, dict):
+            return data
+        g, e, nu = data.get("shear_modulus"), data.get("youngs_modulus"), data.get("poisson")
+        if g is None and e is None:
+            raise ValueError(
+                f"material {data.get('name')!r}: give shear_modulus (G, Pa) or youngs_modulus "
+                "(E, Pa); neither was given"
+            )
+        if nu is None or not isinstance(nu, int | float):
+            return data  # the field validator reports the bad Poisson ratio
+        data = dict(data)
+        if g is not None and e is not None:
+            if not isinstance(g, int | float) or not isinstance(e, int | float):
+                return data
+            if abs(e - 2.0 * g * (1.0 + nu)) > 1e-9 * abs(e):
+                raise ValueError(
+                    f"material {data.get('name')!r}: shear_modulus={g} and youngs_modulus={e} "
+                    f"contradict E = 2G(1+ν) with poisson={nu}; give only one of them"
+                )
+        elif g is not None and isinstance(g, int | float):
+            data["youngs_modulus"] = 2.0 * g * (1.0 + nu)
+        elif e is not None and isinstance(e, int | float):
+            data["shear_modulus"] = e / (2.0 * (1.0 + nu))
+        return data
+
+    @property
+    def E(self) -> float:  # noqa: N802 - physics symbol
+        return float(self.youngs_modulus)
+
+    @property
+    def G(self) -> float:  # noqa: N802
+        return float(self.shear_modulus)
+
+
+class Interaction(_Record):
+    """Contact parameters of one material pair (EDEM "interaction").
+
+    Pair values are given per pair, never mixed from per-material values.
+
+    * ``restitution`` e ∈ [0, 1]: normal coefficient of restitution; sets the damping
+      ratio β = ln e / sqrt(ln² e + π²) of the Tsuji-type dashpot (β = −1 for e = 0).
+    * ``static_friction`` μ_s ≥ 0: Coulomb limit |F_t| ≤ μ_s F_ne.
+    * ``rolling_friction`` μ_r ≥ 0 (dimensionless, as in EDEM): rolling torque
+      magnitude μ_r F_ne R.
+    * ``rolling_model``: ``edem_standard`` (EDEM standard / Sakaguchi et al. 1993 —
+      torque against each particle's own ω, lever arm = centre-to-contact distance),
+      ``cdt`` (LIGGGHTS ``cdt``: relative ω, R*), ``epsd`` (Ai et al. 2011 type C
+      elastic–plastic spring–dashpot) or ``none``.
+    * ``rolling_damping`` η_r (EPSD only): dashpot ratio of the rolling spring.
+    * ``rolling_stiffness_factor`` (EPSD only): k_r = factor · k_n μ_r² R*², 2.25 in
+      Ai et al. (2011) 3-D.
+    """
+
+    restitution: float = Field(ge=0.0, le=1.0, description="coefficient of restitution e")
+    static_friction: float = Field(ge=0.0, le=10.0, description="static friction μ_s")
+    rolling_friction: float = Field(default=0.0, ge=0.0, le=10.0, description="rolling friction μ_r")
+    rolling_model: RollingModel = "edem_standard"
+    rolling_damping: float = Field(default=0.3, ge=0.0, le=10.0, description="EPSD η_r")
+    rolling_stiffness_factor: float = Field(default=2.25, gt=0.0, description="EPSD k_r prefactor")
+
+    @property
+    def beta(self) -> float:
+        """Damping ratio β ≤ 0 from the restitution coefficient."""
+        return damping_ratio(self.restitution)
+
+
+class BondSpec(_Record):
+    """Bonded-particle parameters of one material pair (EDEM "Hertz-Mindlin with Bonding").
+
+    After Potyondy & Cundall (2004), doi:10.1016/j.ijrmms.2004.09.011. The bond is a
+    cylinder of radius R_B between the two particles; its cross-section has
+    A = π R_B², J = π R_B⁴ / 2 (twist) and I = J/2 (bending).
+
+    Give the bonded-disk radius either as a length (``disk_radius``, m; EDEM legacy) or
+    as a multiple of the smaller particle radius (``disk_radius_scale``; EDEM V2).
+    """
+
+    normal_stiffness_per_area: float = Field(gt=0, description="S_n, N/m³")
+    shear_stiffness_per_area: float = Field(gt=0, description="S_t, N/m³")
+    critical_normal_stress: float = Field(gt=0, description="σ_c, Pa")
+    critical_shear_stress: float = Field(gt=0, description="τ_c, Pa")
+    disk_radius: float | None = Field(default=None, gt=0, description="R_B, m")
+    disk_radius_scale: float | None = Field(default=None, gt=0, description="R_B / min(R_i, R_j)")
+    rotation_rate: Literal["relative", "liggghts_weighted"] = "relative"
+    normal_stress: Literal["signed", "abs"] = "signed"
+    break_on_contact_loss: bool = True
+    damping_ratio: float = Field(default=0.0, ge=0.0, le=10.0, description="bond dashpot ratio")
+
+    @model_validator(mode="after")
+    def _one_radius(self):
+        if (self.disk_radius is None) == (self.disk_radius_scale is None):
+            raise ValueError(
+                "BondSpec: give exactly one of disk_radius (m) or disk_radius_scale "
+                f"(× smaller particle radius); got disk_radius={self.disk_radius}, "
+                f"disk_radius_scale={self.disk_radius_scale}"
+            )
+        return self
+
+
+class ContactOptions(_Record):
+    """Global switches of the contact laws (defaults: EDEM parity, see the spec's table).
+
+    * ``clamp_normal_force``: forbid a net attractive normal force (raises the effective
+      restitution; default off so the input e is reproduced exactly).
+    * ``friction_bound``: ``elastic`` bounds friction and rolling with μ F_ne; ``total``
+      with μ |F_ne + F_nd|.
+    * ``history_rotation``: ``project_keep_norm`` (project ξ onto the tangent plane and
+      keep its length, MUSEN) or ``project`` (plain projection, LIGGGHTS).
+    * ``rolling_limit_reversal``: a constant-torque rolling model may not reverse a
+      particle's spin within one step (|τ| ≤ I|ω|/Δt); removes the chatter of nearly
+      static particles. Not documented by EDEM; on by default.
+    """
+
+    clamp_normal_force: bool = False
+    friction_bound: Literal["elastic", "total"] = "elastic"
+    history_rotation: Literal["project_keep_norm", "project"] = "project_keep_norm"
+    rolling_limit_reversal: bool = True
+
+
+def damping_ratio(restitution: float) -> float:
+    """β = ln e / sqrt(ln² e + π²) (≤ 0); e = 0 gives β = −1 and e = 1 gives β = 0."""
+    if restitution <= 0.0:
+        return -1.0
+    if restitution >= 1.0:
+        return 0.0
+    ln_e = math.log(restitution)
+    return ln_e / math.sqrt(ln_e * ln_e + math.pi * math.pi)
+
+
+def effective_youngs_modulus(a: Material, b: Material) -> float:
+    """E* with 1/E* = (1 − ν_a²)/E_a + (1 − ν_b²)/E_b."""
+    return 1.0 / ((1.0 - a.poisson**2) / a.E + (1.0 - b.poisson**2) / b.E)
+
+
+def effective_shear_modulus(a: Material, b: Material) -> float:
+    """G* with 1/G* = (2 − ν_a)/G_a + (2 − ν_b)/G_b (LIGGGHTS, MUSEN, DEM-Engine)."""
+    return 1.0 / ((2.0 - a.poisson) / a.G + (2.0 - b.poisson) / b.G)
