@@ -1,0 +1,175 @@
+"""Engine benchmarks: throughput (particle-steps per second), memory, scaling.
+
+Case ``pack``: the demo's substrate bed, settled in a 40 mm × 40 mm steel box (20,000
+particles by default), Δt = 7.8e-6 s. The settled packing is built once and cached
+(``~/.cache/plugdem/packs`` or ``$PLUGDEM_CACHE``); each timing starts from its positions
+at rest, runs ``warmup`` steps, then times ``steps`` steps. Medians over ``repeats``.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import statistics
+import time
+import tracemalloc
+from pathlib import Path
+
+import numba
+import numpy as np
+
+import plugdem
+from plugdem.build.box import box_bed
+from plugdem.build.settle import settle
+from plugdem.engine.simulation import Simulation
+from plugdem.presets import interactions_from, load_preset, materials_from
+
+PACK_DT = 7.8e-6
+PACK_SIDE = 0.04
+MESH_EDGE = 2e-3  # gives a 10,092-triangle open box for the mesh benchmark
+
+
+def cache_dir() -> Path:
+    root = os.environ.get("PLUGDEM_CACHE") or os.path.join(Path.home(), ".cache", "plugdem")
+    p = Path(root) / "packs"
+    p.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+def settled_pack(n_particles: int = 20_000, seed: int = 0, progress: bool = False) -> dict:
+    """Positions and radii of the settled ``pack`` bed (built once, then cached)."""
+    path = cache_dir() / f"pack-n{n_particles}-s{seed}-v{plugdem.__version__}.npz"
+    if path.exists():
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    sim, _ = box_bed(n_particles, seed=seed, dt=PACK_DT)
+    rep = settle(sim, max_time_s=3.0, progress=progress)
+    data = {"positions": sim.particles.positions, "radii": sim.particles.radii,
+            "box_lo": np.zeros(3), "box_hi": np.array([PACK_SIDE, PACK_SIDE, 0.1]),
+            "settle_time_s": np.array(rep.time_s), "settle_wall_s": np.array(rep.wall_time_s)}
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, **data)
+    os.replace(tmp, path)
+    return data
+
+
+def tile_pack(pack: dict, tiles_x: int, tiles_y: int) -> dict:
+    """Repeat a settled pack side by side (for scaling runs at constant local structure)."""
+    x, r = pack["positions"], pack["radii"]
+    xs, rs = [], []
+    for i in range(tiles_x):
+        for j in range(tiles_y):
+            xs.append(x + np.array([i * PACK_SIDE, j * PACK_SIDE, 0.0]))
+            rs.append(r)
+    return {"positions": np.concatenate(xs), "radii": np.concatenate(rs),
+            "side_x": PACK_SIDE * tiles_x, "side_y": PACK_SIDE * tiles_y}
+
+
+def quarter_pack(pack: dict) -> dict:
+    x, r = pack["positions"], pack["radii"]
+    half = PACK_SIDE / 2
+    keep = (x[:, 0] + r <= half) & (x[:, 1] + r <= half)
+    return {"positions": x[keep], "radii": r[keep], "side_x": half, "side_y": half}
+
+
+def pack_simulation(positions, radii, side_x=PACK_SIDE, side_y=PACK_SIDE, walls="planes",
+                    mesh_edge=None, skin=None, threads=None, rolling_model=None) -> Simulation:
+    pre = load_preset("broccoli")
+    inter = interactions_from(pre)
+    if rolling_model:
+        inter = {k: v.model_copy(update={"rolling_model": rolling_model}) for k, v in inter.items()}
+    top = float((positions[:, 2] + radii).max()) + 0.02
+    sim = Simulation(materials_from(pre), inter, dt=PACK_DT, skin=skin, threads=threads,
+                     domain=((-0.005, -0.005, -0.005), (side_x + 0.005, side_y + 0.005, top)))
+    sim.add_particles(positions, radii, material="substrate")
+    if walls == "planes":
+        sim.add_plane([0, 0, 0], [0, 0, 1], material="steel", name="floor")
+        sim.add_plane([0, 0, 0], [1, 0, 0], material="steel", name="x_lo")
+        sim.add_plane([side_x, 0, 0], [-1, 0, 0], material="steel", name="x_hi")
+        sim.add_plane([0, 0, 0], [0, 1, 0], material="steel", name="y_lo")
+        sim.add_plane([0, side_y, 0], [0, -1, 0], material="steel", name="y_hi")
+    else:
+        from plugdem.geometry.primitives import box
+
+        mesh = box((0.0, 0.0, 0.0), (side_x, side_y, top), open_top=True,
+                   max_edge_length=mesh_edge)
+        sim.add_mesh(mesh, material="steel", name="box")
+    return sim
+
+
+def _rss_bytes() -> int:
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * resource.getpagesize()
+
+
+def time_case(positions, radii, *, steps=5000, warmup=500, repeats=3, threads=None,
+              side_x=PACK_SIDE, side_y=PACK_SIDE, walls="planes", mesh_edge=None,
+              skin=None, rolling_model=None) -> dict:
+    """Median throughput of ``repeats`` fresh runs of ``steps`` steps (after ``warmup``)."""
+    runs = []
+    mem = None
+    for rep in range(repeats):
+        track = rep == 0
+        if track:
+            rss0 = _rss_bytes()
+            tracemalloc.start()
+        sim = pack_simulation(positions, radii, side_x, side_y, walls, mesh_edge, skin, threads,
+                              rolling_model)
+        sim.run(steps=warmup, progress=False)
+        r0 = sim.rebuild_count
+        t0 = time.perf_counter()
+        sim.run(steps=steps, progress=False)
+        el = time.perf_counter() - t0
+        if track:
+            _, peak = tracemalloc.get_traced_memory()
+            tracemalloc.stop()
+            rss1 = _rss_bytes()
+            mem = {"traced_peak_bytes": peak, "traced_peak_bytes_per_particle": peak / len(radii),
+                   "rss_growth_bytes": rss1 - rss0,
+                   "rss_growth_bytes_per_particle": (rss1 - rss0) / len(radii)}
+        contacts = len(sim.contact_pairs()["overlap"])
+        runs.append({"seconds": el, "particle_steps_per_s": len(radii) * steps / el,
+                     "rebuilds": sim.rebuild_count - r0, "pairs_listed": sim.n_pairs_listed,
+                     "contacts": contacts})
+    med = statistics.median(r["particle_steps_per_s"] for r in runs)
+    return {"particles": int(len(radii)), "steps": steps, "dt_s": PACK_DT,
+            "threads": threads or numba.get_num_threads(), "walls": walls,
+            "particle_steps_per_s_median": med,
+            "particle_steps_per_s_runs": [r["particle_steps_per_s"] for r in runs],
+            "rebuilds": runs[-1]["rebuilds"], "pairs_listed": runs[-1]["pairs_listed"],
+            "contacts": runs[-1]["contacts"], "memory": mem}
+
+
+_COMPILE_SNIPPET = """
+import time
+t0 = time.perf_counter()
+from plugdem import Interaction, Material, Simulation
+m = Material(name="m", density=1000, shear_modulus=1e6, poisson=0.3)
+sim = Simulation([m], {("m", "m"): Interaction(restitution=0.5, static_friction=0.5,
+                                                 rolling_friction=0.1)})
+sim.add_particles([[0, 0, 0.001], [0, 0, 0.0031]], [0.001, 0.001], material="m")
+sim.add_plane([0, 0, 0], [0, 0, 1], material="m")
+sim.run(steps=10, progress=False)
+print(time.perf_counter() - t0)
+"""
+
+
+def compile_time() -> dict:
+    """Seconds to import plugdem and run a first tiny simulation in a fresh process:
+    once with an empty numba cache (full compile), once more with that cache filled."""
+    import subprocess
+    import sys
+    import tempfile
+
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d)
+        for label in ("empty_cache_s", "warm_cache_s"):
+            res = subprocess.run([sys.executable, "-c", _COMPILE_SNIPPET], env=env,
+                                 capture_output=True, text=True, check=True)
+            out[label] = float(res.stdout.strip().splitlines()[-1])
+    return out
+
+
+def peak_rss_bytes() -> int:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024

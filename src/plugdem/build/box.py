@@ -1,0 +1,73 @@
+"""A substrate bed in a rectangular box: the demo and the engine benchmark case ``pack``.
+
+The box has a steel floor (z = 0) and four steel side walls, open at the top, as five
+analytic planes or — ``walls="mesh"`` — one triangulated open box of ``mesh_triangles``
+triangles (for the mesh-cost benchmark).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from plugdem.build.insertion import box_height_for, insert_spheres
+from plugdem.build.psd import DiscretePSD
+from plugdem.build.regions import BoxRegion
+from plugdem.engine.simulation import Simulation
+from plugdem.presets import interactions_from, load_preset, materials_from
+
+
+def substrate_psd(preset: dict) -> DiscretePSD:
+    p = preset["substrate_psd"]
+    return DiscretePSD(p["diameters"], p["mass_fractions"])
+
+
+def box_bed(
+    n_particles: int,
+    *,
+    side_x: float = 0.04,
+    side_y: float = 0.04,
+    preset: str | dict = "broccoli",
+    seed: int = 0,
+    dt: float | None = None,
+    skin: float | None = None,
+    walls: str = "planes",
+    mesh_edge: float | None = None,
+    insert_solid_fraction: float = 0.28,
+    threads: int | None = None,
+) -> tuple[Simulation, dict]:
+    """A Simulation with ``n_particles`` substrate spheres inserted loosely above the floor.
+
+    Returns (sim, info) with the insertion figures. Settle it with
+    :func:`plugdem.build.settle.settle`.
+    """
+    if n_particles < 1:
+        raise ValueError(f"n_particles must be ≥ 1, got {n_particles}")
+    if walls not in ("planes", "mesh"):
+        raise ValueError(f"walls must be 'planes' or 'mesh', got {walls!r}")
+    pre = load_preset(preset) if isinstance(preset, str) else preset
+    rng = np.random.default_rng(seed)
+    psd = substrate_psd(pre)
+    d = psd.sample(n_particles, rng)
+    height = box_height_for(d, ((0.0, 0.0), (side_x, side_y)), insert_solid_fraction)
+    region = BoxRegion((0.0, 0.0, 0.0), (side_x, side_y, height))
+    ins = insert_spheres(region, d, rng, strict=True)
+    top = float(height) * 1.05 + 0.01
+    sim = Simulation(materials_from(pre), interactions_from(pre), dt=dt, skin=skin,
+                     domain=((-0.005, -0.005, -0.005), (side_x + 0.005, side_y + 0.005, top)),
+                     threads=threads)
+    sim.add_particles(ins.positions, ins.radii, material="substrate")
+    if walls == "planes":
+        sim.add_plane([0, 0, 0], [0, 0, 1], material="steel", name="floor")
+        sim.add_plane([0, 0, 0], [1, 0, 0], material="steel", name="x_lo")
+        sim.add_plane([side_x, 0, 0], [-1, 0, 0], material="steel", name="x_hi")
+        sim.add_plane([0, 0, 0], [0, 1, 0], material="steel", name="y_lo")
+        sim.add_plane([0, side_y, 0], [0, -1, 0], material="steel", name="y_hi")
+    else:
+        from plugdem.geometry.primitives import box
+
+        mesh = box((0.0, 0.0, 0.0), (side_x, side_y, top), open_top=True,
+                   max_edge_length=mesh_edge)
+        sim.add_mesh(mesh, material="steel", name="box")
+    info = {"insert_height_m": float(height), "insert_solid_fraction": ins.solid_fraction_of_region,
+            "realised_mass_fractions": psd.realised_mass_fractions(d).tolist()}
+    return sim, info
