@@ -10,6 +10,10 @@ from importlib.metadata import PackageNotFoundError, version
 # interpreter exit on this class of machine; prefer OpenMP, then numba's own workqueue.
 os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
 
+from plugdem import _kernel_cache  # noqa: E402
+
+_kernel_cache.refresh()
+
 try:
     __version__ = version("plugdem")
 except PackageNotFoundError:  # running from a source tree without installation

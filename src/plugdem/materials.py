@@ -160,12 +160,16 @@ class ContactOptions(_Record):
     * ``rolling_limit_reversal``: a constant-torque rolling model may not reverse a
       particle's spin within one step (|τ| ≤ I|ω|/Δt); removes the chatter of nearly
       static particles. Not documented by EDEM; on by default.
+    * ``mesh_merge_angle_deg``: two contacts of one particle with the same triangle mesh
+      whose normals differ by less than this are one contact (the deeper is kept), so a
+      gently curved, triangulated surface acts like the smooth one.
     """
 
     clamp_normal_force: bool = False
     friction_bound: Literal["elastic", "total"] = "elastic"
     history_rotation: Literal["project_keep_norm", "project"] = "project_keep_norm"
     rolling_limit_reversal: bool = True
+    mesh_merge_angle_deg: float = Field(default=20.0, ge=0.0, le=90.0)
 
 
 def damping_ratio(restitution: float) -> float:

@@ -14,16 +14,16 @@ import math
 from numba import njit, prange
 
 from plugdem.engine import contacts as C
-from plugdem.engine.walls import primitive_distance
+from plugdem.engine.walls import PRIM_TRI, primitive_query
 
 
 @njit(cache=True, parallel=True)
 def contact_pass(
     x, v, w, R, m, inv_I, mat, f, t, roll_s,
     row_ptr, nbr, hist, rhist, pf, pt, pr,
-    wrow_ptr, wprim, whist, wrhist, wforce, wtorque,
-    prim_types, prim_wall, prims, wall_mat, wall_center, wall_vel, wall_omega,
-    table, dt, keep_norm, clamp, bound_total, roll_limit,
+    wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate,
+    prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
+    table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
 ):
     n = x.shape[0]
     has_rhist = rhist.shape[0] == hist.shape[0]
@@ -151,13 +151,34 @@ def contact_pass(
             pt[k, 2] = tjz
             pr[k] = prj
         # ---- walls -----------------------------------------------------------------
-        for q in range(wrow_ptr[i], wrow_ptr[i + 1]):
+        q0 = wrow_ptr[i]
+        q1 = wrow_ptr[i + 1]
+        n_tri = 0
+        for q in range(q0, q1):
             pidx = wprim[q]
-            dist, nx, ny, nz, qx, qy, qz = primitive_distance(
+            dist, nx, ny, nz, qx, qy, qz, region = primitive_query(
                 prim_types[pidx], prims[pidx], xi0, xi1, xi2
             )
-            delta = ri - dist
-            if delta <= 0.0:
+            sgeom[q, 0] = dist
+            sgeom[q, 1] = nx
+            sgeom[q, 2] = ny
+            sgeom[q, 3] = nz
+            sgeom[q, 4] = qx
+            sgeom[q, 5] = qy
+            sgeom[q, 6] = qz
+            sgeom[q, 7] = region
+            if ri - dist > 0.0:
+                sstate[q] = 1
+                if prim_types[pidx] == PRIM_TRI:
+                    n_tri += 1
+            else:
+                sstate[q] = 0
+        if n_tri > 1:
+            select_mesh_contacts(q0, q1, xi0, xi1, xi2, ri, wprim, prim_types, prim_wall, prim_feat, sgeom,
+                                 sstate, whist, wrhist, has_wrhist, merge_cos)
+        for q in range(q0, q1):
+            pidx = wprim[q]
+            if sstate[q] != 1:
                 whist[q, 0] = 0.0
                 whist[q, 1] = 0.0
                 whist[q, 2] = 0.0
@@ -172,6 +193,13 @@ def contact_pass(
                 wtorque[q, 1] = 0.0
                 wtorque[q, 2] = 0.0
                 continue
+            delta = ri - sgeom[q, 0]
+            nx = sgeom[q, 1]
+            ny = sgeom[q, 2]
+            nz = sgeom[q, 3]
+            qx = sgeom[q, 4]
+            qy = sgeom[q, 5]
+            qz = sgeom[q, 6]
             wl = prim_wall[pidx]
             ai = ri - delta  # centre to contact point on the wall surface
             # wall velocity at the contact point
@@ -241,6 +269,145 @@ def contact_pass(
         t[i, 1] = ty
         t[i, 2] = tz
         roll_s[i] = s_roll
+
+
+@njit(cache=True)
+def _repeat_kind(c, a, wprim, prim_feat, sgeom, merge_cos):
+    """How triangle contact slot c repeats accepted slot a of the same mesh.
+
+    Returns 1 when it is the same feature seen twice (the same edge or vertex, or an
+    edge/vertex of a triangle already touched on its face): drop it. Returns 2 when
+    the normals are within the merge angle (two facets of one gently curved surface):
+    merge it into a. Returns 0 for a distinct contact.
+    """
+    cr = int(sgeom[c, 7])
+    ar = int(sgeom[a, 7])
+    fc = prim_feat[wprim[c]]
+    fa = prim_feat[wprim[a]]
+    same = False
+    if 1 <= cr <= 3:
+        e = fc[cr - 1]
+        if ar == 0:
+            same = e == fa[0] or e == fa[1] or e == fa[2]
+        elif 1 <= ar <= 3:
+            same = e == fa[ar - 1]
+    elif 4 <= cr <= 6:
+        vtx = fc[3 + cr - 4]
+        if ar == 0:
+            same = vtx == fa[3] or vtx == fa[4] or vtx == fa[5]
+        elif 1 <= ar <= 3:
+            k = ar - 1
+            same = vtx == fa[3 + k] or vtx == fa[3 + (k + 1) % 3]
+        else:
+            same = vtx == fa[3 + ar - 4]
+    if same:
+        return 1
+    cos_ca = sgeom[c, 1] * sgeom[a, 1] + sgeom[c, 2] * sgeom[a, 2] + sgeom[c, 3] * sgeom[a, 3]
+    if cos_ca > merge_cos:
+        return 2
+    return 0
+
+
+@njit(cache=True)
+def select_mesh_contacts(q0, q1, xi0, xi1, xi2, ri, wprim, prim_types, prim_wall, prim_feat,
+                         sgeom, sstate, whist, wrhist, has_wrhist, merge_cos):
+    """Keep one contact per touching feature of a mesh (no double counting).
+
+    Candidates are taken face contacts first, then edges, then vertices, deeper first.
+    One that repeats a kept contact's feature is dropped; one whose normal lies within
+    the merge angle of a kept contact is merged into it: the kept contact takes the
+    overlap-weighted mean normal and the larger overlap, so a sphere moving across the
+    facets of a triangulated curved surface feels a force that changes continuously. A
+    contact that appears on a new triangle inherits the tangential (and rolling) history
+    of a dropped slot of the same mesh with a similar normal, so springs survive edges.
+    States: 0 none, 1 active, 3 dropped, 4 merged.
+    """
+    while True:
+        best = -1
+        best_key = -1.0e300
+        for q in range(q0, q1):
+            if sstate[q] != 1 or prim_types[wprim[q]] != PRIM_TRI:
+                continue
+            region = sgeom[q, 7]
+            cls = 0.0 if region == 0 else (1.0 if region <= 3 else 2.0)
+            key = (2.0 - cls) * 10.0 + (ri - sgeom[q, 0]) / ri
+            if key > best_key:
+                best_key = key
+                best = q
+        if best < 0:
+            break
+        state = 2
+        wb = prim_wall[wprim[best]]
+        for a in range(q0, q1):
+            if sstate[a] == 2 and prim_wall[wprim[a]] == wb:
+                kind = _repeat_kind(best, a, wprim, prim_feat, sgeom, merge_cos)
+                if kind == 1:
+                    state = 3
+                    break
+                if kind == 2:
+                    state = 4
+        sstate[best] = state
+    # blend merged facets into the contact they joined (the first kept one within angle)
+    for a in range(q0, q1):
+        if sstate[a] != 2:
+            continue
+        wa = prim_wall[wprim[a]]
+        da = ri - sgeom[a, 0]
+        sx = da * sgeom[a, 1]
+        sy = da * sgeom[a, 2]
+        sz = da * sgeom[a, 3]
+        dmax = da
+        merged = False
+        for c in range(q0, q1):
+            if sstate[c] != 4 or prim_wall[wprim[c]] != wa:
+                continue
+            cos_ca = sgeom[c, 1] * sgeom[a, 1] + sgeom[c, 2] * sgeom[a, 2] + sgeom[c, 3] * sgeom[a, 3]
+            if cos_ca <= merge_cos:
+                continue
+            dc = ri - sgeom[c, 0]
+            sx += dc * sgeom[c, 1]
+            sy += dc * sgeom[c, 2]
+            sz += dc * sgeom[c, 3]
+            if dc > dmax:
+                dmax = dc
+            sstate[c] = 5  # consumed
+            merged = True
+        if merged:
+            s = math.sqrt(sx * sx + sy * sy + sz * sz)
+            nx = sx / s
+            ny = sy / s
+            nz = sz / s
+            d = ri - dmax
+            sgeom[a, 0] = d
+            sgeom[a, 1] = nx
+            sgeom[a, 2] = ny
+            sgeom[a, 3] = nz
+            sgeom[a, 4] = xi0 + d * nx
+            sgeom[a, 5] = xi1 + d * ny
+            sgeom[a, 6] = xi2 + d * nz
+    for q in range(q0, q1):
+        if sstate[q] != 2:
+            continue
+        sstate[q] = 1
+        if whist[q, 0] != 0.0 or whist[q, 1] != 0.0 or whist[q, 2] != 0.0:
+            continue
+        wq = prim_wall[wprim[q]]
+        for r in range(q0, q1):
+            if sstate[r] == 1 or sstate[r] == 2 or prim_wall[wprim[r]] != wq:
+                continue
+            if prim_types[wprim[r]] != PRIM_TRI:
+                continue
+            if whist[r, 0] == 0.0 and whist[r, 1] == 0.0 and whist[r, 2] == 0.0:
+                continue
+            c = sgeom[q, 1] * sgeom[r, 1] + sgeom[q, 2] * sgeom[r, 2] + sgeom[q, 3] * sgeom[r, 3]
+            if c > merge_cos:
+                for k in range(3):
+                    whist[q, k] = whist[r, k]
+                    whist[r, k] = 0.0
+                    if has_wrhist:
+                        wrhist[q, k] = wrhist[r, k]
+                        wrhist[r, k] = 0.0
+                break
 
 
 @njit(cache=True)

@@ -216,12 +216,12 @@ def advance(
     # pairs
     row_ptr, nbr, hist, rhist, pf, pt, pr, col_ptr, col_k,
     # wall slots
-    wrow_ptr, wprim, whist, wrhist, wforce, wtorque,
+    wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate,
     # walls
-    prim_types, prim_wall, prims, prims_ref, wall_mat, wall_center, wall_center_ref, wall_rot,
+    prim_types, prim_wall, prim_feat, prims, prims_ref, wall_mat, wall_center, wall_center_ref, wall_rot,
     wall_vel, wall_omega, wall_moving, wall_prim_start, wall_extent, wall_disp, wall_f, wall_t,
     # physics
-    table, gravity, dt, keep_norm, clamp, bound_total, roll_limit,
+    table, gravity, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
     # control
     skin, lo, hi, max_speed, block_disp, block_status, block_culprit,
 ):
@@ -232,9 +232,9 @@ def advance(
         contact_pass(
             x, v, w, R, m, inv_I, mat, f, t, roll_s,
             row_ptr, nbr, hist, rhist, pf, pt, pr,
-            wrow_ptr, wprim, whist, wrhist, wforce, wtorque,
-            prim_types, prim_wall, prims, wall_mat, wall_center, wall_vel, wall_omega,
-            table, dt, keep_norm, clamp, bound_total, roll_limit,
+            wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate,
+            prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
+            table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
         )
         sum_wall_loads(wprim, wforce, wtorque, prim_wall, wall_f, wall_t)
         reduce_and_integrate(
@@ -258,3 +258,13 @@ def advance(
         if dp > half_skin or dp + dw > skin:
             return step + 1, STATUS_REBUILD, -1
     return n_steps, STATUS_DONE, -1
+
+
+@njit(cache=True)
+def advance_walls_only(n_steps, wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega,
+                       wall_moving, wall_prim_start, wall_extent, wall_disp, prim_types,
+                       prims_ref, prims, dt):
+    """Advance the walls alone (no particles left)."""
+    for _ in range(n_steps):
+        move_walls(wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega, wall_moving,
+                   wall_prim_start, wall_extent, wall_disp, prim_types, prims_ref, prims, dt)

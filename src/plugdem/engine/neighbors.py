@@ -13,6 +13,8 @@ indices of its particles, and history vectors change sign when i and j swap role
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -154,20 +156,27 @@ def carry_pair_history(row_ptr, nbr, perm, old_row_ptr, old_nbr, old_hist, new_h
 
 
 @njit(cache=True, parallel=True)
-def _wall_pass(x, radius, skin, prim_types, prims, cand_prims, row_ptr, out, fill):
-    """Count or write, per particle, the primitives closer than radius + skin.
-
-    ``cand_prims`` restricts the test to a subset (all primitives for now).
-    """
+def _wall_pass(x, radius, skin, prim_types, prims, global_prims, cells, tri_start, tri_items,
+               row_ptr, out, fill):
+    """Count or write, per particle, the primitives closer than radius + skin: every
+    plane and rectangle, and the triangles binned into the particle's cell."""
     n = x.shape[0]
     counts = np.zeros(n, dtype=np.int64)
     for i in prange(n):
         m = 0
         base = row_ptr[i] if fill else 0
         lim = radius[i] + skin
-        for q in range(cand_prims.shape[0]):
-            p = cand_prims[q]
-            d = primitive_distance(prim_types[p], prims[p], x[i, 0], x[i, 1], x[i, 2])[0]
+        for q in range(global_prims.shape[0]):
+            p = global_prims[q]
+            d = primitive_distance(prim_types[p], prims[p], x[i, 0], x[i, 1], x[i, 2])
+            if d < lim:
+                if fill:
+                    out[base + m] = p
+                m += 1
+        c = cells[i]
+        for q in range(tri_start[c], tri_start[c + 1]):
+            p = tri_items[q]
+            d = primitive_distance(prim_types[p], prims[p], x[i, 0], x[i, 1], x[i, 2])
             if d < lim:
                 if fill:
                     out[base + m] = p
@@ -176,18 +185,63 @@ def _wall_pass(x, radius, skin, prim_types, prims, cand_prims, row_ptr, out, fil
     return counts
 
 
-def build_wall_list(x, radius, skin, prim_types, prims):
+@njit(cache=True)
+def bin_triangles(prim_types, prims, reach, lo, inv_cell, dims):
+    """CSR (cell -> triangle primitives) of triangles whose bounding box, grown by
+    ``reach``, overlaps the cell."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    n_cells = nx * ny * nz
+    counts = np.zeros(n_cells + 1, dtype=np.int64)
+    for fill in range(2):
+        if fill == 1:
+            for c in range(n_cells):
+                counts[c + 1] += counts[c]
+            items = np.empty(counts[n_cells], dtype=np.int32)
+            pos = counts[:-1].copy()
+        for p in range(prim_types.shape[0]):
+            if prim_types[p] != 2:
+                continue
+            g = prims[p]
+            ijk_lo = np.empty(3, dtype=np.int64)
+            ijk_hi = np.empty(3, dtype=np.int64)
+            for a in range(3):
+                mn = min(g[a], g[3 + a], g[6 + a]) - reach
+                mx = max(g[a], g[3 + a], g[6 + a]) + reach
+                lo_c = int(math.floor((mn - lo[a]) * inv_cell))
+                hi_c = int(math.floor((mx - lo[a]) * inv_cell))
+                lim = dims[a] - 1
+                ijk_lo[a] = min(max(lo_c, 0), lim)
+                ijk_hi[a] = min(max(hi_c, 0), lim)
+            for cz in range(ijk_lo[2], ijk_hi[2] + 1):
+                for cy in range(ijk_lo[1], ijk_hi[1] + 1):
+                    for cx in range(ijk_lo[0], ijk_hi[0] + 1):
+                        c = (cz * ny + cy) * nx + cx
+                        if fill == 0:
+                            counts[c + 1] += 1
+                        else:
+                            items[pos[c]] = p
+                            pos[c] += 1
+    return counts, items
+
+
+def build_wall_list(x, radius, skin, prim_types, prims, cells, grid):
+    """CSR (particle -> nearby primitives) and the triangle bins used to build it."""
     n = x.shape[0]
-    cand = np.arange(prims.shape[0], dtype=np.int32)
-    dummy_ptr = np.zeros(n + 1, dtype=np.int64)
     dummy = np.zeros(0, dtype=np.int32)
     if prims.shape[0] == 0:
         return np.zeros(n + 1, dtype=np.int64), dummy
-    counts = _wall_pass(x, radius, skin, prim_types, prims, cand, dummy_ptr, dummy, False)
+    global_prims = np.flatnonzero(prim_types != 2).astype(np.int32)
+    reach = float(radius.max()) + skin
+    tri_start, tri_items = bin_triangles(prim_types, prims, reach, grid.lo, grid.inv_cell,
+                                         grid.dims)
+    dummy_ptr = np.zeros(n + 1, dtype=np.int64)
+    counts = _wall_pass(x, radius, skin, prim_types, prims, global_prims, cells, tri_start,
+                        tri_items, dummy_ptr, dummy, False)
     row_ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=row_ptr[1:])
     out = np.empty(int(row_ptr[-1]), dtype=np.int32)
-    _wall_pass(x, radius, skin, prim_types, prims, cand, row_ptr, out, True)
+    _wall_pass(x, radius, skin, prim_types, prims, global_prims, cells, tri_start, tri_items,
+               row_ptr, out, True)
     return row_ptr, out
 
 

@@ -35,6 +35,7 @@ from plugdem.engine.walls import (
     PRIM_TRI,
     PRIM_WIDTH,
     Wall,
+    mesh_features,
     plane_primitive,
     rect_primitive,
     triangle_primitives,
@@ -373,7 +374,9 @@ class Simulation:
     def _prepare(self) -> None:
         st = self._state
         if len(st) == 0:
-            raise ValueError("the simulation has no particles; call add_particles first")
+            if not self._prepared:
+                raise ValueError("the simulation has no particles; call add_particles first")
+            return
         if self._dt is None:
             self._fix_dt()
         used = set(np.unique(st.material).tolist())
@@ -427,8 +430,17 @@ class Simulation:
     def _pack_walls(self) -> None:
         walls = self._wall_list
         nw = len(walls)
-        types, refs, owner, start = [], [], [], [0]
+        types, refs, owner, start, feats = [], [], [], [0], []
+        n_edges = n_verts = 0
         for k, wall in enumerate(walls):
+            f = np.full((len(wall.prim_types), 6), -1, dtype=np.int64)
+            if wall.kind == "mesh":
+                f = mesh_features(wall.mesh_faces)
+                f[:, 0:3] += n_edges
+                f[:, 3:6] += n_verts
+                n_edges = int(f[:, 0:3].max()) + 1
+                n_verts = int(f[:, 3:6].max()) + 1
+            feats.append(f)
             types.append(wall.prim_types)
             refs.append(wall.prim_ref)
             owner.append(np.full(len(wall.prim_types), k, dtype=np.int32))
@@ -438,6 +450,7 @@ class Simulation:
         L["prims_ref"] = np.ascontiguousarray(np.concatenate(refs)) if nw else np.zeros(
             (0, PRIM_WIDTH))
         L["prim_wall"] = np.concatenate(owner) if nw else np.zeros(0, np.int32)
+        L["prim_feat"] = np.concatenate(feats) if nw else np.zeros((0, 6), np.int64)
         L["wall_prim_start"] = np.asarray(start, dtype=np.int64)
         L["wall_mat"] = np.array([self.material_index(w.material) for w in walls], dtype=np.int32)
         L["wall_center_ref"] = np.array([w.center_ref for w in walls]).reshape(nw, 3)
@@ -522,7 +535,7 @@ class Simulation:
                  pf=np.zeros((len(nbr), 3)), pt=np.zeros((len(nbr), 3)), pr=np.zeros(len(nbr)))
         # wall slots
         wrow_ptr, wprim = NB.build_wall_list(st.x, st.radius, self._skin, L["prim_types"],
-                                             L["prims"])
+                                             L["prims"], sorted_cells, grid)
         whist = np.zeros((len(wprim), 3))
         wrhist = np.zeros((len(wprim), 3) if use_rhist else (0, 3))
         if "wrow_ptr" in L and len(wprim):
@@ -532,7 +545,8 @@ class Simulation:
                 NB.carry_wall_history(wrow_ptr, wprim, perm, L["wrow_ptr"], L["wprim"],
                                       L["wrhist"], wrhist)
         L.update(wrow_ptr=wrow_ptr, wprim=wprim, whist=whist, wrhist=wrhist,
-                 wforce=np.zeros((len(wprim), 3)), wtorque=np.zeros((len(wprim), 3)))
+                 wforce=np.zeros((len(wprim), 3)), wtorque=np.zeros((len(wprim), 3)),
+                 sgeom=np.zeros((len(wprim), 8)), sstate=np.zeros(len(wprim), dtype=np.int8))
         L["wall_disp"][:] = 0.0
         self._x_ref = st.x.copy()
         nb = (n + I.BLOCK - 1) // I.BLOCK
@@ -624,6 +638,18 @@ class Simulation:
             numba.set_num_threads(self.threads)
         done = 0
         while done < n_steps:
+            if len(self._state) == 0:
+                L = self._lists
+                I.advance_walls_only(n_steps - done, L["wall_center"], L["wall_center_ref"],
+                                     L["wall_rot"], L["wall_vel"], L["wall_omega"],
+                                     L["wall_moving"], L["wall_prim_start"], L["wall_extent"],
+                                     L["wall_disp"], L["prim_types"], L["prims_ref"],
+                                     L["prims"], self._dt)
+                L["wall_f"][:] = 0.0
+                L["wall_t"][:] = 0.0
+                self.step_count += n_steps - done
+                self._sync_walls_from_arrays()
+                return n_steps
             if not self._lists_valid:
                 self._rebuild()
             st, L = self._state, self._lists
@@ -634,7 +660,9 @@ class Simulation:
                 L["row_ptr"], L["nbr"], L["hist"], L["rhist"], L["pf"], L["pt"], L["pr"],
                 L["col_ptr"], L["col_k"],
                 L["wrow_ptr"], L["wprim"], L["whist"], L["wrhist"], L["wforce"], L["wtorque"],
-                L["prim_types"], L["prim_wall"], L["prims"], L["prims_ref"], L["wall_mat"],
+                L["sgeom"], L["sstate"],
+                L["prim_types"], L["prim_wall"], L["prim_feat"], L["prims"], L["prims_ref"],
+                L["wall_mat"],
                 L["wall_center"], L["wall_center_ref"], L["wall_rot"], L["wall_vel"],
                 L["wall_omega"], L["wall_moving"], L["wall_prim_start"], L["wall_extent"],
                 L["wall_disp"], L["wall_f"], L["wall_t"],
@@ -642,6 +670,7 @@ class Simulation:
                 self.options.history_rotation == "project_keep_norm",
                 self.options.clamp_normal_force, self.options.friction_bound == "total",
                 self.options.rolling_limit_reversal,
+                math.cos(math.radians(self.options.mesh_merge_angle_deg)),
                 self._skin, self._lo, self._hi, self.max_speed, *self._blocks,
             )
             done += k

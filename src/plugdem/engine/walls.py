@@ -36,16 +36,18 @@ VECTOR_SLOTS = {PRIM_PLANE: (3,), PRIM_RECT: (3, 6, 9), PRIM_TRI: (9,)}
 
 
 @njit(cache=True)
-def primitive_distance(ptype, g, px, py, pz):
+def primitive_query(ptype, g, px, py, pz):
     """Closest-point query of point p against primitive row ``g``.
 
-    Returns (dist, nx, ny, nz, qx, qy, qz): the distance from p to the primitive (signed
-    for a plane: negative behind it), the unit normal from p towards the primitive and
-    the closest point q.
+    Returns (dist, nx, ny, nz, qx, qy, qz, region): the distance from p to the primitive
+    (signed for a plane: negative behind it), the unit normal from p towards the
+    primitive, the closest point q, and for a triangle the feature q lies on (0 face,
+    1–3 edges AB/BC/CA, 4–6 vertices A/B/C; −1 for planes and rectangles).
     """
     if ptype == PRIM_PLANE:
         s = (px - g[0]) * g[3] + (py - g[1]) * g[4] + (pz - g[2]) * g[5]
-        return s, -g[3], -g[4], -g[5], px - s * g[3], py - s * g[4], pz - s * g[5]
+        return s, -g[3], -g[4], -g[5], px - s * g[3], py - s * g[4], pz - s * g[5], -1
+    region = -1
     if ptype == PRIM_RECT:
         dx = px - g[0]
         dy = py - g[1]
@@ -58,7 +60,7 @@ def primitive_distance(ptype, g, px, py, pz):
         qy = g[1] + su * g[7] + sv * g[10]
         qz = g[2] + su * g[8] + sv * g[11]
     else:
-        qx, qy, qz, _ = closest_point_on_triangle(
+        qx, qy, qz, region = closest_point_on_triangle(
             px, py, pz, g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7], g[8]
         )
     ex = qx - px
@@ -66,11 +68,17 @@ def primitive_distance(ptype, g, px, py, pz):
     ez = qz - pz
     d = math.sqrt(ex * ex + ey * ey + ez * ez)
     if d > 0.0:
-        return d, ex / d, ey / d, ez / d, qx, qy, qz
+        return d, ex / d, ey / d, ez / d, qx, qy, qz, region
     # centre exactly on the surface: push along the face normal
     if ptype == PRIM_RECT:
-        return 0.0, -g[3], -g[4], -g[5], qx, qy, qz
-    return 0.0, -g[9], -g[10], -g[11], qx, qy, qz
+        return 0.0, -g[3], -g[4], -g[5], qx, qy, qz, region
+    return 0.0, -g[9], -g[10], -g[11], qx, qy, qz, region
+
+
+@njit(cache=True)
+def primitive_distance(ptype, g, px, py, pz):
+    """Distance from p to the primitive (signed for planes), see :func:`primitive_query`."""
+    return primitive_query(ptype, g, px, py, pz)[0]
 
 
 def rotation_matrix(axis, angle: float) -> np.ndarray:
@@ -133,6 +141,22 @@ def triangle_primitives(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     rows[:, 6:9] = c
     rows[:, 9:12] = nrm / length[:, None]
     return rows
+
+
+def mesh_features(faces: np.ndarray) -> np.ndarray:
+    """(F, 6) feature ids of each triangle: its edges AB, BC, CA then vertices A, B, C.
+
+    Edge ids index the mesh's unique undirected edges; used to stop a sphere that touches
+    a shared edge or vertex from being counted once per triangle.
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    pairs = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1).reshape(-1, 2)
+    pairs.sort(axis=1)
+    _, inv = np.unique(pairs, axis=0, return_inverse=True)
+    out = np.empty((len(f), 6), dtype=np.int64)
+    out[:, 0:3] = inv.reshape(-1, 3)
+    out[:, 3:6] = f
+    return out
 
 
 class Wall:
