@@ -149,6 +149,19 @@ def _rodrigues(ox, oy, oz, dt, out):
 
 
 @njit(cache=True)
+def _orthonormalise(r):
+    """Gram–Schmidt on the rows of a 3×3 rotation (keeps it a rotation over many steps)."""
+    for a in range(3):
+        for b in range(a):
+            d = r[a, 0] * r[b, 0] + r[a, 1] * r[b, 1] + r[a, 2] * r[b, 2]
+            for c in range(3):
+                r[a, c] -= d * r[b, c]
+        n = math.sqrt(r[a, 0] ** 2 + r[a, 1] ** 2 + r[a, 2] ** 2)
+        for c in range(3):
+            r[a, c] /= n
+
+
+@njit(cache=True)
 def move_walls(wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega, wall_moving,
                wall_prim_start, wall_extent, wall_disp, prim_types, prims_ref, prims, dt):
     """Advance each moving wall's pose by one step and refresh its primitives."""
@@ -170,6 +183,7 @@ def move_walls(wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega, wal
                 for b in range(3):
                     nr[a, b] = dr[a, 0] * wall_rot[wl, 0, b] + dr[a, 1] * wall_rot[wl, 1, b] \
                         + dr[a, 2] * wall_rot[wl, 2, b]
+            _orthonormalise(nr)
             wall_rot[wl, :, :] = nr
         update_primitives(wl, wall_center, wall_center_ref, wall_rot, wall_prim_start,
                       prim_types, prims_ref, prims)

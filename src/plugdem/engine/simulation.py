@@ -145,6 +145,7 @@ class Simulation:
         self._prepared = False
         self._lists: dict[str, np.ndarray] = {}
         self._walls_dirty = True
+        self._next_chunk_steps = 1
 
     # ------------------------------------------------------------------ building
     def material_index(self, name: str) -> int:
@@ -246,6 +247,18 @@ class Simulation:
         wall.mesh_vertices_ref = verts.copy()
         wall.mesh_faces = faces.copy()
         return wall
+
+    def set_motion(self, wall: str, motion) -> None:
+        """Attach a motion (``plugdem.engine.motion``) to a wall; ``None`` stops it."""
+        if wall not in self.walls:
+            raise ValueError(f"unknown wall {wall!r}; walls: {list(self.walls)}")
+        w = self.walls[wall]
+        w.motion = motion
+        if motion is None:
+            w.velocity = np.zeros(3)
+            w.angular_velocity = np.zeros(3)
+            if "wall_center" in self._lists:
+                self._sync_walls_to_arrays()
 
     def _add_wall(self, name, material, kind, types, rows, center) -> Wall:
         self.material_index(material)
@@ -565,7 +578,7 @@ class Simulation:
     def run(self, duration: float | None = None, steps: int | None = None,
             callback: Callable | None = None, every: int | None = None,
             progress: bool | None = None, until: Callable | None = None,
-            check_every: int = 100) -> int:
+            check_every: int = 100, vtk=None, vtk_every: int | None = None) -> int:
         """Advance the simulation by ``duration`` seconds or ``steps`` steps.
 
         Args:
@@ -573,10 +586,13 @@ class Simulation:
             progress: show a progress bar (default: when stderr is a terminal).
             until: ``fn(sim) -> bool`` checked every ``check_every`` steps; the run stops
                 early when it returns True.
+            vtk: a ``plugdem.io.vtk.VTKSeries`` (or a folder name) to write a frame into
+                every ``vtk_every`` steps (default: 20 frames over the run), and at the end.
 
         Returns the number of steps taken.
         """
         self._prepare()
+        self._sync_walls_to_arrays()  # velocities set from Python since the last run
         dt = self._dt
         if (duration is None) == (steps is None):
             raise ValueError("run: give exactly one of duration (s) or steps")
@@ -590,15 +606,24 @@ class Simulation:
             raise ValueError(f"run: every must be ≥ 1 step, got {every}")
         if progress is None:
             progress = sys.stderr.isatty() and steps * max(len(self._state), 1) > 5e7
+        if vtk is not None:
+            if isinstance(vtk, str | os.PathLike):
+                from plugdem.io.vtk import VTKSeries
+
+                vtk = VTKSeries(vtk, "plugdem")
+            vtk_every = vtk_every or max(1, steps // 20)
+            if self.step_count == 0 or not vtk.frames("particles"):
+                self.write_vtk(vtk)
         bar = _Progress(steps, enabled=progress)
         done = 0
         try:
             while done < steps:
                 chunk = steps - done
-                for period in (every, check_every if until else None,
+                for period in (every, check_every if until else None, vtk_every if vtk else None,
                                self._motion_period(), self.wall_record_every, 2000):
                     if period:
                         chunk = min(chunk, period - (self.step_count % period))
+                self._next_chunk_steps = chunk
                 self._apply_motions()
                 k = self._advance(chunk)
                 done += k
@@ -609,6 +634,8 @@ class Simulation:
                         wall._record(self.time)
                 if callback is not None and every and sc % every == 0:
                     callback(self)
+                if vtk is not None and sc % vtk_every == 0:
+                    self.write_vtk(vtk)
                 if until is not None and sc % check_every == 0 and until(self):
                     break
         finally:
@@ -720,6 +747,41 @@ class Simulation:
             return path
         except OSError:
             return None
+
+    # ------------------------------------------------------------------ checkpoints, output
+    def save(self, path) -> str:
+        """Write a checkpoint (atomic); ``Simulation.load(path)`` restarts it bit for bit."""
+        from plugdem.io.checkpoint import save_checkpoint
+
+        return str(save_checkpoint(self, path))
+
+    @staticmethod
+    def load(path) -> Simulation:
+        from plugdem.io.checkpoint import load_checkpoint
+
+        return load_checkpoint(path)
+
+    def write_vtk(self, series, fields: Mapping[str, np.ndarray] | None = None) -> None:
+        """Write one frame (particles, walls, bonds) to a ``plugdem.io.vtk.VTKSeries``."""
+        p = self.particles
+        data = {"velocity": p.velocities, "angular_velocity": p.angular_velocities,
+                "force": p.forces, "id": p.ids, "material": p.material_indices}
+        if fields:
+            data.update(fields)
+        series.write_particles(self.time, p.positions, p.radii, data)
+        for w in self._wall_list:
+            g = w.current_primitives()
+            if w.kind == "mesh":
+                verts = (w.mesh_vertices_ref - w.center_ref) @ w.rotation.T + w.center
+                series.write_mesh(f"wall_{w.name}", self.time, verts, w.mesh_faces)
+            elif w.kind == "rectangle":
+                c, u, v = g[0, 0:3], g[0, 6:9] * g[0, 12], g[0, 9:12] * g[0, 13]
+                verts = np.array([c - u - v, c + u - v, c + u + v, c - u + v])
+                series.write_mesh(f"wall_{w.name}", self.time, verts, np.array([[0, 1, 2],
+                                                                               [0, 2, 3]]))
+        if getattr(self, "_bonds", None) is not None and self._bonds.n_intact():
+            pts, seg, cell = self._bonds.vtk_lines(self)
+            series.write_lines("bonds", self.time, pts, seg, cell_data=cell)
 
     # ------------------------------------------------------------------ measurements
     def kinetic_energy(self) -> float:
