@@ -9,6 +9,13 @@ from importlib.metadata import PackageNotFoundError, version
 # numba's TBB layer (picked up from a system libtbb) was measured to spin and hang at
 # interpreter exit on this class of machine; prefer OpenMP, then numba's own workqueue.
 os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
+import numba  # noqa: E402
+
+if "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ or os.environ[
+        "NUMBA_THREADING_LAYER_PRIORITY"] == "omp workqueue tbb":
+    # numba may have been imported before plugdem: set the parsed config too (it is read
+    # when the first parallel kernel launches its threads)
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 from plugdem import _kernel_cache  # noqa: E402
 

@@ -247,10 +247,10 @@ HERTZ_LEVER_KAPPA = 0.4 * math.gamma(0.4) * math.gamma(1.5) / math.gamma(1.9)
 def wall_lever_factor(m_star: float, radius: float, e_star: float, v_n: float) -> float:
     """ā/R, the force-weighted mean lever arm of a sphere–wall contact over R.
 
-    The engine applies a wall contact's tangential force at the wall surface, lever arm
-    a(t) = R − δ(t) (``engine/forces.py``). The rigid-body Chung–Ooi formulas assume
+    The engine's lever arm of a wall contact is a(t) = R − δ(t)/2, as for a pair with the
+    wall as body j (``engine/forces.py``). The rigid-body Chung–Ooi formulas assume
     a = R. Over an impact the angular impulse is ∫a F_t dt; in gross sliding
-    F_t = μ F_ne, so it is μ R ∫F_ne dt (1 − κ δ_max/R) with
+    F_t = μ F_ne, so it is μ R ∫F_ne dt (1 − κ δ_max/(2R)) with
 
         κ = ∫δ F dt / (δ_max ∫F dt).
 
@@ -261,7 +261,7 @@ def wall_lever_factor(m_star: float, radius: float, e_star: float, v_n: float) -
     e = 0.98 (Test 4) the overlap history differs from the elastic one only at O(1 − e).
     """
     d_max, _ = hertz_peak(m_star, radius, e_star, v_n)
-    return 1.0 - HERTZ_LEVER_KAPPA * d_max / radius
+    return 1.0 - 0.5 * HERTZ_LEVER_KAPPA * d_max / radius
 
 
 @pytest.fixture(scope="session")

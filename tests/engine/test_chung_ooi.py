@@ -16,8 +16,8 @@ Set-up choices (see ``conftest.py``):
 * Sign of spins: the plane is z = 0 with normal +z, impacts travel along +x; a
   contact-point velocity is v + ω × r with r = −R ẑ, i.e. v_x − R ω_y.
 
-Wall lever arm. The engine applies a wall contact's tangential force at the wall surface
-(lever arm R − δ, ``engine/forces.py``), whereas the rigid-body formulas of Tests 4–6 use
+Wall lever arm. The engine's lever arm of a wall contact is R − δ/2, as for a pair with
+the wall as body j (``engine/forces.py``), whereas the rigid-body formulas of Tests 4–6 use
 R. Where δ_max/R matters (Test 4 near the sliding limit, Test 5 with 10 µm spheres) the
 gross-sliding predictions carry the derived factor ā/R = 1 − κ δ_max/R, κ = 0.8176
 (``conftest.wall_lever_factor``); the uncorrected deviations are stated in the tests.
@@ -163,7 +163,7 @@ def test_4_oblique_impact_constant_speed(impacts, chung_ooi_ref, key, angle):
 
     Gross sliding (θ ≥ 35°), rigid body: e_t = 1 − μ(1+e)/tan θ,
     |ω'| = 2.5 μ(1+e) V cos θ / R, tan θ_r = (tan θ − 3.5 μ(1+e))/e. With the engine's
-    wall lever arm R − δ the spin is ā/R times the rigid value and
+    wall lever arm R − δ/2 the spin is ā/R times the rigid value and
     tan θ_r = (tan θ − μ(1+e)(1 + 2.5 ā/R))/e; e_t and |ω'| are asserted within 0.5 %
     of the rigid formulas (met: the lever effect is ≤ 0.22 %), tan θ_r within 0.5 % of
     the lever-corrected one (uncorrected it is 1.6 % off at 35°, where tan θ_r → 0
@@ -234,7 +234,7 @@ def _test5_impact(impacts, ref, key, psi1):
 def test_5_gross_sliding_regime(impacts, chung_ooi_ref, key, psi1):
     """ψ₁ = v_s/(μ v_n) ≥ 3.5(1+e) = 7 (R = 10 µm, v_n = 5 m/s, μ = 0.3, e = 1).
 
-    Rigid body: ψ₂ = ψ₁ − 7, Ω = R ω'/(μ v_n) = −5. With the wall lever arm R − δ the
+    Rigid body: ψ₂ = ψ₁ − 7, Ω = R ω'/(μ v_n) = −5. With the wall lever arm R − δ/2 the
     angular impulse is ā/R times smaller: Ω = −5 ā/R and ψ₂ = ψ₁ − 2 − 5 ā/R, asserted
     within the spec's 0.02. δ_max/R is 0.65 % (steel) and 2.7 % (polyethylene) here, so
     the uncorrected deviations are 0.027 and 0.109 in both ψ₂ and Ω (the spec's

@@ -293,13 +293,7 @@ def test_rolling_laws_are_frame_invariant(n, w, m, q, delta, limit):
     np.testing.assert_allclose(sb, rot @ sa, atol=1e-11 * scale)
 
 
-CDT_TORSION_BUG = pytest.mark.xfail(strict=True, reason=(
-    "engine bug: contacts.rolling_cdt tests |ω_t| == 0 exactly; the round-off residual of "
-    "removing torsion at an oblique normal is normalised and given the full μ_r F_ne R*, "
-    "here as a torque along n (torsion the model excludes)"))
-
-
-@pytest.mark.parametrize("limit", [pytest.param(False, marks=CDT_TORSION_BUG), True])
+@pytest.mark.parametrize("limit", [False, True])  # regression: cdt torsion round-off
 def test_cdt_pure_torsion_at_an_oblique_normal_gives_no_torque(limit):
     """ω_rel = 20 n, n = (1, 1, 1)/√3: removing the normal part leaves the round-off
     residual −1.8e-15 (1, 1, 1), exactly along n. The law must return (≈) no torque, in

@@ -3,7 +3,7 @@
 Set-up: a soft sphere (R = 5 mm, G = 1 MPa, ν = 0.3, ρ = 1000 kg/m³) resting on a
 "rigid" plane (E × 1000) at its static overlap δ_eq = (3 m g / (4 E* √R))^{2/3}
 (δ_eq/R = 1.4e-3), so F_ne = m g from the start, μ_s = 0.8 (the sphere never slides),
-e = 0.5. The engine's contact point on a wall is at the wall surface, a = R − δ.
+e = 0.5. The engine's lever arm of a wall contact is a = R − δ/2 (as for a pair, wall = body j).
 
 Deceleration of rolling without slip under a constant rolling torque M (derivation).
 With friction force F_x at the contact point (lever arm a) and the torque M opposing ω:
@@ -11,7 +11,7 @@ With friction force F_x at the contact point (lever arm a) and the torque M oppo
     m dv/dt = F_x,   I dω/dt = −a F_x − M,   no slip: v = a ω  ⇒  dv/dt = a dω/dt
     ⇒ (I + m a²) dω/dt = −M   ⇒   dv/dt = −M a / (I + m a²).
 
-At full mobilisation M = μ_r F_ne R' with F_ne = m g, R' = a = R − δ for EDEM's standard
+At full mobilisation M = μ_r F_ne R' with F_ne = m g, R' = a = R − δ/2 for EDEM's standard
 model (centre-to-contact distance) and R' = R* = R for ``cdt`` and ``epsd`` (wall:
 R* = R). With I = (2/5) m R² and a ≈ R this is dv/dt = −(5/7) μ_r g R'/R; the tests use
 the exact expression. The sphere stops after s = v₀²/(2|dv/dt|).
@@ -37,7 +37,7 @@ INERTIA = 0.4 * MASS * R**2
 E_STAR = effective_youngs_modulus(BALL, FLOOR)
 G_STAR = effective_shear_modulus(BALL, FLOOR)
 DELTA_EQ = (3.0 * MASS * G / (4.0 * E_STAR * math.sqrt(R))) ** (2.0 / 3.0)
-LEVER = R - DELTA_EQ
+LEVER = R - 0.5 * DELTA_EQ
 
 
 def _sim(model, w, v=(0.0, 0.0, 0.0), rolling_damping=0.3, options=None):
@@ -208,14 +208,7 @@ def test_cdt_ignores_torsion():
     np.testing.assert_allclose(rec["w"][:, 2], 20.0, rtol=1e-12)
 
 
-CDT_TORSION_BUG = pytest.mark.xfail(strict=True, reason=(
-    "engine bug: contacts.rolling_cdt normalises the round-off residual of a pure-torsion "
-    "ω_rel (|ω_t| == 0 test is exact) and applies the full μ_r F_ne R* along it; at an "
-    "oblique normal that residual lies along n, so without the reversal limit the spin "
-    "about the normal is driven up (20 → 64 rad/s in 2000 steps)"))
-
-
-@pytest.mark.parametrize("limit", [pytest.param(False, marks=CDT_TORSION_BUG), True])
+@pytest.mark.parametrize("limit", [False, True])  # regression: cdt torsion round-off
 def test_cdt_pure_torsion_on_an_oblique_plane_keeps_its_spin(limit):
     """The cdt torsion check on a plane with normal (1, 1, 1)/√3 (gravity along −n):
     a sphere spinning about the normal must keep ω·n = 20 rad/s and get no ω_t."""

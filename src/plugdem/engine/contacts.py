@@ -123,12 +123,15 @@ def rolling_cdt(nx, ny, nz, wx, wy, wz, f_ne, mu_r, r_star, i_eff, dt, limit):
     ``w`` is ω_i − ω_j; ``i_eff`` = 1/(1/I_i + 1/I_j) bounds |τ| ≤ I_eff|ω_rel,t|/Δt when
     ``limit`` (so one step cannot reverse the relative spin). The torque on j is −τ_i.
     """
+    w_full = math.sqrt(wx * wx + wy * wy + wz * wz)
     wn = wx * nx + wy * ny + wz * nz
     wx -= wn * nx
     wy -= wn * ny
     wz -= wn * nz
     w_abs = math.sqrt(wx * wx + wy * wy + wz * wz)
-    if w_abs == 0.0:
+    # a spin about the normal leaves only round-off: that is no rolling (else the
+    # normalised round-off would get the full torque, along n)
+    if w_abs <= 1e-12 * w_full or w_abs == 0.0:
         return 0.0, 0.0, 0.0
     m = mu_r * f_ne * r_star
     if limit:

@@ -201,7 +201,9 @@ def contact_pass(
             qy = sgeom[q, 5]
             qz = sgeom[q, 6]
             wl = prim_wall[pidx]
-            ai = ri - delta  # centre to contact point on the wall surface
+            # lever arm to the contact point, as for a pair with the wall as body j
+            # (spec §0, LIGGGHTS convention a = R − δ/2)
+            ai = ri - 0.5 * delta
             # wall velocity at the contact point
             ox, oy, oz = wall_omega[wl, 0], wall_omega[wl, 1], wall_omega[wl, 2]
             lx = qx - wall_center[wl, 0]

@@ -16,6 +16,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from plugdem.engine.bondlaw import bond_pass
 from plugdem.engine.forces import contact_pass, sum_wall_loads
 
 STATUS_DONE, STATUS_REBUILD, STATUS_NAN, STATUS_ESCAPE, STATUS_SPEED = 0, 1, 2, 3, 4
@@ -42,10 +43,10 @@ def hertz_time(m_star: float, r_star: float, e_star: float, speed: float) -> flo
 @njit(cache=True, parallel=True)
 def reduce_and_integrate(
     x, v, w, f, t, roll_s, inv_m, inv_I, flags, fext, text, x_ref,
-    col_ptr, col_k, pf, pt, pr, gravity, dt, roll_limit, lo, hi, max_speed,
-    block_disp, block_status, block_culprit,
+    col_ptr, col_k, pf, pt, pr, bcol_ptr, bcol_k, bf, bt, gravity, dt, roll_limit, lo, hi,
+    max_speed, block_disp, block_status, block_culprit, local_damping,
 ):
-    """Sum each particle's second-member pair loads, then advance it one step."""
+    """Sum each particle's second-member pair and bond loads, then advance it one step."""
     n = x.shape[0]
     nb = (n + 63) // 64
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
@@ -67,6 +68,14 @@ def reduce_and_integrate(
                 ty += pt[k, 1]
                 tz += pt[k, 2]
                 s += pr[k]
+            for q in range(bcol_ptr[i], bcol_ptr[i + 1]):
+                k = bcol_k[q]
+                fx += bf[k, 0]
+                fy += bf[k, 1]
+                fz += bf[k, 2]
+                tx += bt[k, 0]
+                ty += bt[k, 1]
+                tz += bt[k, 2]
             wx, wy, wz = w[i, 0], w[i, 1], w[i, 2]
             if s > 0.0:
                 # EDEM standard rolling: −Σ(μ_r F_ne R_i) ω̂_i, never reversing ω in one step
@@ -89,14 +98,28 @@ def reduce_and_integrate(
             fl = flags[i]
             if (fl & 1) == 0:
                 im = inv_m[i]
-                v[i, 0] += ((fx + fext[i, 0]) * im + gx) * dt
-                v[i, 1] += ((fy + fext[i, 1]) * im + gy) * dt
-                v[i, 2] += ((fz + fext[i, 2]) * im + gz) * dt
+                if local_damping > 0.0:
+                    mi = 1.0 / im
+                    fx, fy, fz = _damped(fx + fext[i, 0] + mi * gx, fy + fext[i, 1] + mi * gy,
+                                         fz + fext[i, 2] + mi * gz, v[i, 0], v[i, 1], v[i, 2],
+                                         local_damping)
+                    v[i, 0] += fx * im * dt
+                    v[i, 1] += fy * im * dt
+                    v[i, 2] += fz * im * dt
+                else:
+                    v[i, 0] += ((fx + fext[i, 0]) * im + gx) * dt
+                    v[i, 1] += ((fy + fext[i, 1]) * im + gy) * dt
+                    v[i, 2] += ((fz + fext[i, 2]) * im + gz) * dt
             if (fl & 2) == 0:
                 ii = inv_I[i] * dt
-                w[i, 0] = wx + (tx + text[i, 0]) * ii
-                w[i, 1] = wy + (ty + text[i, 1]) * ii
-                w[i, 2] = wz + (tz + text[i, 2]) * ii
+                qx = tx + text[i, 0]
+                qy = ty + text[i, 1]
+                qz = tz + text[i, 2]
+                if local_damping > 0.0:
+                    qx, qy, qz = _damped(qx, qy, qz, wx, wy, wz, local_damping)
+                w[i, 0] = wx + qx * ii
+                w[i, 1] = wy + qy * ii
+                w[i, 2] = wz + qz * ii
             x[i, 0] += v[i, 0] * dt
             x[i, 1] += v[i, 1] * dt
             x[i, 2] += v[i, 2] * dt
@@ -122,6 +145,28 @@ def reduce_and_integrate(
         block_disp[b] = dmax
         block_status[b] = status
         block_culprit[b] = culprit
+
+
+@njit(cache=True)
+def _damped(fx, fy, fz, vx, vy, vz, alpha):
+    """Cundall's local (non-viscous) damping, per component: F − α|F| sign(v).
+
+    A numerical device for quasi-static problems (Potyondy & Cundall 2004, §2.1): it
+    removes energy from every accelerating motion without changing static equilibria.
+    Off by default (EDEM has no such term)."""
+    if vx > 0.0:
+        fx -= alpha * abs(fx)
+    elif vx < 0.0:
+        fx += alpha * abs(fx)
+    if vy > 0.0:
+        fy -= alpha * abs(fy)
+    elif vy < 0.0:
+        fy += alpha * abs(fy)
+    if vz > 0.0:
+        fz -= alpha * abs(fz)
+    elif vz < 0.0:
+        fz += alpha * abs(fz)
+    return fx, fy, fz
 
 
 @njit(cache=True)
@@ -234,15 +279,19 @@ def advance(
     # walls
     prim_types, prim_wall, prim_feat, prims, prims_ref, wall_mat, wall_center, wall_center_ref, wall_rot,
     wall_vel, wall_omega, wall_moving, wall_prim_start, wall_extent, wall_disp, wall_f, wall_t,
+    # bonds
+    Rc, brow_ptr, bj, bparams, bstate, bf, bt, bstatus, bevent, bcol_ptr, bcol_k, has_bonds,
     # physics
     table, gravity, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
     # control
-    skin, lo, hi, max_speed, block_disp, block_status, block_culprit,
+    skin, lo, hi, max_speed, block_disp, block_status, block_culprit, step_offset,
+    local_damping,
 ):
     """Run up to ``n_steps`` steps. Returns (steps_done, status, culprit_index)."""
     nb = block_disp.shape[0]
     half_skin = 0.5 * skin
     for step in range(n_steps):
+        step_no = step_offset + step
         contact_pass(
             x, v, w, R, m, inv_I, mat, f, t, roll_s,
             row_ptr, nbr, hist, rhist, pf, pt, pr,
@@ -251,10 +300,13 @@ def advance(
             table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
         )
         sum_wall_loads(wprim, wforce, wtorque, prim_wall, wall_f, wall_t)
+        if has_bonds:
+            bond_pass(x, v, w, R, Rc, m, inv_I, f, t, brow_ptr, bj, bparams, bstate, bf, bt,
+                      bstatus, bevent, dt, step_no)
         reduce_and_integrate(
             x, v, w, f, t, roll_s, inv_m, inv_I, flags, fext, text, x_ref,
-            col_ptr, col_k, pf, pt, pr, gravity, dt, roll_limit, lo, hi, max_speed,
-            block_disp, block_status, block_culprit,
+            col_ptr, col_k, pf, pt, pr, bcol_ptr, bcol_k, bf, bt, gravity, dt, roll_limit,
+            lo, hi, max_speed, block_disp, block_status, block_culprit, local_damping,
         )
         move_walls(wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega, wall_moving,
                    wall_prim_start, wall_extent, wall_disp, prim_types, prims_ref, prims, dt)

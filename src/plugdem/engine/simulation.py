@@ -28,7 +28,8 @@ import numpy as np
 
 from plugdem.engine import integrate as I
 from plugdem.engine import neighbors as NB
-from plugdem.engine.params import normalise_interactions, pair_table
+from plugdem.engine.bonds import BondSet, spec_row
+from plugdem.engine.params import normalise_interactions, pair_key, pair_table
 from plugdem.engine.state import FIX_ROTATION, FIX_TRANSLATION, ParticleState, ParticleView
 from plugdem.engine.walls import (
     PRIM_PLANE,
@@ -40,7 +41,13 @@ from plugdem.engine.walls import (
     rect_primitive,
     triangle_primitives,
 )
-from plugdem.materials import ROLLING_MODEL_CODES, ContactOptions, Interaction, Material
+from plugdem.materials import (
+    ROLLING_MODEL_CODES,
+    BondSpec,
+    ContactOptions,
+    Interaction,
+    Material,
+)
 
 
 class SimulationError(RuntimeError):
@@ -83,6 +90,11 @@ class Simulation:
         wall_record_every: steps between samples of each wall's history.
         failure_dir: where the state is written when a run fails (default: a
             ``plugdem-failures`` folder in the system temp dir).
+        bonds: bond parameters per bondable material pair, ``{(a, b): BondSpec}``
+            (Hertz-Mindlin with Bonding); bonds are made by :meth:`create_bonds` or
+            :meth:`add_bonds`.
+        local_damping: Cundall's non-viscous local damping α ∈ [0, 1) for quasi-static
+            relaxation (0 = off, the EDEM-parity default; PFC uses 0.7).
     """
 
     def __init__(
@@ -99,6 +111,8 @@ class Simulation:
         on_escape: str = "error",
         wall_record_every: int = 100,
         failure_dir: str | None = None,
+        bonds: Mapping[tuple[str, str], BondSpec] | None = None,
+        local_damping: float = 0.0,
     ):
         self.materials = [m if isinstance(m, Material) else Material.model_validate(m)
                           for m in materials]
@@ -146,6 +160,21 @@ class Simulation:
         self._lists: dict[str, np.ndarray] = {}
         self._walls_dirty = True
         self._next_chunk_steps = 1
+        self.bond_specs: dict[tuple[str, str], BondSpec] = {}
+        for key, spec in (bonds or {}).items():
+            if not (isinstance(key, tuple) and len(key) == 2):
+                raise ValueError(f"bonds: keys must be (material, material), got {key!r}")
+            for name in key:
+                self.material_index(name)
+            if not isinstance(spec, BondSpec):
+                spec = BondSpec.model_validate(spec)
+            self.bond_specs[pair_key(*key)] = spec
+        if not 0.0 <= local_damping < 1.0:
+            raise ValueError(f"local_damping must be in [0, 1), got {local_damping}")
+        self.local_damping = float(local_damping)
+        self._bonds = BondSet()
+        self._bond_time: float | None = None
+        self.rng: np.random.Generator | None = None
 
     # ------------------------------------------------------------------ building
     def material_index(self, name: str) -> int:
@@ -273,6 +302,93 @@ class Simulation:
         self._invalidate()
         return wall
 
+    # ------------------------------------------------------------------ bonds
+    @property
+    def bonds(self) -> BondSet:
+        """The bonds: ``n_intact()``, ``breaks`` (log of failures), ``history()``
+        (counts over time), and ``loads()`` for forces and stresses now."""
+        return self._bonds
+
+    def bond_loads(self) -> dict[str, np.ndarray]:
+        """Intact bonds now: particle ids, disk radius (m), normal force (N, tension > 0),
+        shear force, twisting and bending moments (N, N·m), σ_max and τ_max (Pa)."""
+        return self._bonds.loads(self._state.x, self._state.ids)
+
+    def create_bonds(self, at_time: float | None = None) -> int:
+        """Bond every pair of bondable materials whose contact spheres overlap.
+
+        Now (``at_time=None``; returns the number of bonds made) or when the simulated
+        time reaches ``at_time`` (s; returns 0 now). A pair bonds at most once, ever.
+        Bonds start stress-free whether the pair overlaps or has a gap.
+        """
+        if not self.bond_specs:
+            raise ValueError("create_bonds: no BondSpec given (Simulation(bonds=...))")
+        if at_time is not None:
+            if at_time < self.time:
+                raise ValueError(f"create_bonds: at_time={at_time} s is in the past "
+                                 f"(time is {self.time} s)")
+            self._bond_time = float(at_time)
+            return 0
+        from scipy.spatial import cKDTree
+
+        st = self._state
+        if len(st) < 2:
+            return 0
+        rc = st.contact_radius
+        tree = cKDTree(st.x)
+        pairs = tree.query_pairs(2.0 * float(rc.max()), output_type="ndarray")
+        if len(pairs) == 0:
+            return 0
+        a, b = pairs[:, 0], pairs[:, 1]
+        dist = np.linalg.norm(st.x[a] - st.x[b], axis=1)
+        close = dist < rc[a] + rc[b]
+        a, b = a[close], b[close]
+        return self._bond_slots(a, b)
+
+    def add_bonds(self, id_pairs, spec: BondSpec | None = None) -> int:
+        """Bond explicit pairs of particle ids (e.g. a root skeleton's own bonds), with
+        ``spec`` or else the pair's material BondSpec. Returns the number made."""
+        pairs = np.asarray(id_pairs, dtype=np.int64).reshape(-1, 2)
+        a = self._slots(pairs[:, 0])
+        b = self._slots(pairs[:, 1])
+        if np.any(a == b):
+            raise ValueError("add_bonds: a particle cannot be bonded to itself")
+        return self._bond_slots(a, b, spec)
+
+    def _bond_slots(self, a, b, spec: BondSpec | None = None) -> int:
+        st = self._state
+        rows, keep = [], []
+        for k, (i, j) in enumerate(zip(a, b, strict=True)):
+            sp = spec
+            if sp is None:
+                sp = self.bond_specs.get(pair_key(self.material_names[st.material[i]],
+                                                  self.material_names[st.material[j]]))
+            if sp is None:
+                continue
+            rows.append(spec_row(sp, st.radius[i], st.radius[j]))
+            keep.append(k)
+        if not keep:
+            return 0
+        keep = np.asarray(keep)
+        made = self._bonds.add(a[keep], b[keep], st.ids[a[keep]], st.ids[b[keep]],
+                               np.asarray(rows))
+        if made:
+            self._check_bond_dt()
+            self._invalidate()
+        return made
+
+    def _check_bond_dt(self) -> None:
+        st = self._state
+        guide, limit = self._bonds.stable_dt(st.mass, 1.0 / st.inv_inertia)
+        dt = self.dt
+        if dt > limit:
+            raise ValueError(
+                f"bonds: dt={dt:.3e} s exceeds the stability limit 2/ω_max={limit:.3e} s of the "
+                f"stiffest bond; use dt ≤ {guide:.3e} s (0.1 of its period)")
+        if dt > guide:
+            warnings.warn(f"bonds: dt={dt:.3e} s is above 0.1 of the stiffest bond's period "
+                          f"({guide:.3e} s)", stacklevel=3)
+
     # ------------------------------------------------------------------ set state
     def _slots(self, ids):
         if ids is None:
@@ -322,9 +438,16 @@ class Simulation:
             prev = self._map_to_list if self._map_to_list is not None else np.arange(
                 len(self._state), dtype=np.int64)
             self._map_to_list = prev[idx]
-        self._state.take(idx)
+        self._take_slots(idx)
         self._lists_valid = False
         self._id_order_cache = None
+
+    def _take_slots(self, idx: np.ndarray) -> None:
+        """Reorder/subset the particle slots; bonds follow their particles."""
+        new_of_old = np.full(len(self._state), -1, dtype=np.int64)
+        new_of_old[idx] = np.arange(len(idx))
+        self._state.take(idx)
+        self._bonds.remap(new_of_old)
 
     def _id_order(self) -> np.ndarray:
         if self._id_order_cache is None:
@@ -357,6 +480,9 @@ class Simulation:
         tr = self.rayleigh_time()
         if self._dt_user is None:
             self._dt = 0.2 * tr
+            if len(self._bonds):
+                st = self._state
+                self._dt = min(self._dt, self._bonds.stable_dt(st.mass, 1 / st.inv_inertia)[0])
             return
         ratio = self._dt_user / tr
         if ratio > 1.0:
@@ -530,7 +656,7 @@ class Simulation:
         else:
             prev_map = np.full(n, -1, dtype=np.int64)
         perm = prev_map[order].astype(np.int64)
-        st.take(order)
+        self._take_slots(order)
         sorted_cells = cells[order]
         start = NB.cell_starts(sorted_cells, grid.n_cells)
         row_ptr, nbr = NB.build_half_list(st.x, st.radius, sorted_cells, start, grid.dims,
@@ -561,6 +687,7 @@ class Simulation:
                  wforce=np.zeros((len(wprim), 3)), wtorque=np.zeros((len(wprim), 3)),
                  sgeom=np.zeros((len(wprim), 8)), sstate=np.zeros(len(wprim), dtype=np.int8))
         L["wall_disp"][:] = 0.0
+        self._bonds.compact_and_index(n)
         self._x_ref = st.x.copy()
         nb = (n + I.BLOCK - 1) // I.BLOCK
         self._blocks = (np.zeros(nb), np.zeros(nb, dtype=np.int64), np.zeros(nb, dtype=np.int64))
@@ -623,6 +750,14 @@ class Simulation:
                                self._motion_period(), self.wall_record_every, 2000):
                     if period:
                         chunk = min(chunk, period - (self.step_count % period))
+                if self._bond_time is not None:
+                    due = int(math.ceil(self._bond_time / dt - 1e-9)) - self.step_count
+                    if due <= 0:
+                        self._bond_time = None
+                        self.create_bonds()
+                        self._prepare()
+                    else:
+                        chunk = min(chunk, due)
                 self._next_chunk_steps = chunk
                 self._apply_motions()
                 k = self._advance(chunk)
@@ -632,6 +767,8 @@ class Simulation:
                 if self.wall_record_every and sc % self.wall_record_every == 0:
                     for wall in self._wall_list:
                         wall._record(self.time)
+                    if self._bonds.created:
+                        self._bonds.record(self.time)
                 if callback is not None and every and sc % every == 0:
                     callback(self)
                 if vtk is not None and sc % vtk_every == 0:
@@ -679,7 +816,7 @@ class Simulation:
                 return n_steps
             if not self._lists_valid:
                 self._rebuild()
-            st, L = self._state, self._lists
+            st, L, B = self._state, self._lists, self._bonds
             k, status, culprit = I.advance(
                 n_steps - done,
                 st.x, st.v, st.w, st.f, st.t, st.roll_s, st.radius, st.mass, st.inv_mass,
@@ -693,15 +830,20 @@ class Simulation:
                 L["wall_center"], L["wall_center_ref"], L["wall_rot"], L["wall_vel"],
                 L["wall_omega"], L["wall_moving"], L["wall_prim_start"], L["wall_extent"],
                 L["wall_disp"], L["wall_f"], L["wall_t"],
+                st.contact_radius, B.row_ptr, B.bj, B.params, B.state, B.bf, B.bt, B.status,
+                B.event, B.col_ptr, B.col_k, len(B) > 0,
                 self._table, self.gravity, self._dt,
                 self.options.history_rotation == "project_keep_norm",
                 self.options.clamp_normal_force, self.options.friction_bound == "total",
                 self.options.rolling_limit_reversal,
                 math.cos(math.radians(self.options.mesh_merge_angle_deg)),
                 self._skin, self._lo, self._hi, self.max_speed, *self._blocks,
+                self.step_count, self.local_damping,
             )
             done += k
             self.step_count += k
+            if len(B):
+                B.collect_breaks(st.ids, self._dt, self._time0)
             self._sync_walls_from_arrays()
             if status == I.STATUS_REBUILD:
                 self._lists_valid = False

@@ -23,7 +23,7 @@ FORMAT_VERSION = 1
 
 _SIM_SCALARS = ("_dt_user", "_dt", "_skin_user", "max_speed", "threads", "on_escape",
                 "wall_record_every", "failure_dir", "step_count", "_time0", "rebuild_count",
-                "_prepared", "_lists_valid", "_walls_dirty")
+                "_prepared", "_lists_valid", "_walls_dirty", "local_damping")
 
 
 def _array_or_none(a):
@@ -57,7 +57,9 @@ def save_checkpoint(sim, path: str | os.PathLike) -> Path:
         "skin": getattr(sim, "_skin", None),
         "lo": getattr(sim, "_lo", np.zeros(3)).tolist() if hasattr(sim, "_lo") else None,
         "hi": getattr(sim, "_hi", np.zeros(3)).tolist() if hasattr(sim, "_hi") else None,
-        "bonds": sim._bonds.config() if getattr(sim, "_bonds", None) is not None else None,
+        "bonds": sim._bonds.config(),
+        "bond_specs": [[a, b, sp.model_dump()] for (a, b), sp in sim.bond_specs.items()],
+        "bond_time": sim._bond_time,
     }
     for name, arr in sim._state.arrays().items():
         arrays[f"particles/{name}"] = arr
@@ -86,9 +88,8 @@ def save_checkpoint(sim, path: str | os.PathLike) -> Path:
                 warnings.warn(f"checkpoint: the motion of wall {w.name!r} cannot be saved "
                               f"({exc}); re-attach it after loading", stacklevel=2)
         config["walls"].append(cfg)
-    if getattr(sim, "_bonds", None) is not None:
-        for name, arr in sim._bonds.arrays().items():
-            arrays[f"bonds/{name}"] = arr
+    for name, arr in sim._bonds.arrays().items():
+        arrays[f"bonds/{name}"] = arr
     if getattr(sim, "rng", None) is not None:
         config["rng_state"] = sim.rng.bit_generator.state
     arrays["config"] = np.array(json.dumps(config, default=_json_default))
@@ -115,7 +116,7 @@ def load_checkpoint(path: str | os.PathLike):
     """Rebuild the Simulation saved in ``path``."""
     from plugdem.engine.simulation import Simulation
     from plugdem.engine.walls import Wall
-    from plugdem.materials import ContactOptions, Interaction, Material
+    from plugdem.materials import BondSpec, ContactOptions, Interaction, Material
 
     path = Path(path)
     if not path.exists():
@@ -131,7 +132,8 @@ def load_checkpoint(path: str | os.PathLike):
     materials = [Material(**m) for m in config["materials"]]
     interactions = {(a, b): Interaction(**i) for a, b, i in config["interactions"]}
     dom = config["domain_user"]
-    sim = Simulation(materials, interactions, gravity=config["gravity"],
+    specs = {(a, b): BondSpec(**sp) for a, b, sp in config.get("bond_specs", [])}
+    sim = Simulation(materials, interactions, gravity=config["gravity"], bonds=specs,
                      options=ContactOptions(**config["options"]),
                      domain=None if dom is None else (np.array(dom[0]), np.array(dom[1])))
     for k, v in config["scalars"].items():
@@ -167,11 +169,11 @@ def load_checkpoint(path: str | os.PathLike):
             w.motion = pickle.loads(z[f"walls/{k}/motion"].tobytes())
         sim.walls[w.name] = w
         sim._wall_list.append(w)
-    if config.get("bonds") is not None:
-        from plugdem.engine.bonds import BondSet
+    from plugdem.engine.bonds import BondSet
 
-        barrays = {k.split("/", 1)[1]: z[k] for k in files if k.startswith("bonds/")}
-        sim._bonds = BondSet.from_saved(config["bonds"], barrays)
+    barrays = {k.split("/", 1)[1]: z[k] for k in files if k.startswith("bonds/")}
+    sim._bonds = BondSet.from_saved(config["bonds"], barrays)
+    sim._bond_time = config.get("bond_time")
     if "rng_state" in config:
         sim.rng = np.random.default_rng()
         sim.rng.bit_generator.state = config["rng_state"]

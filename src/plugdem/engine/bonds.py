@@ -1,0 +1,260 @@
+"""Bonds seen from Python: creation, bookkeeping across re-sorting, failure log, output.
+
+Bonds live in their own arrays, in compressed-row form by their first particle (the
+smaller slot index) with a transposed index for the second, like contact pairs, so the
+bond pass runs in parallel without atomics. Each bond carries its own parameters
+(copied from the material pair's :class:`plugdem.BondSpec` at creation) and its state
+(the four load vectors on the first particle). A pair is bonded at most once, ever;
+a broken bond is logged (time, place, mode, stresses) and dropped at the next rebuild.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from plugdem.engine import bondlaw as BL
+from plugdem.materials import BondSpec
+
+MODE_NAMES = {BL.MODE_TENSION: "tension", BL.MODE_SHEAR: "shear",
+              BL.MODE_SEPARATION: "separation", 4: "removed"}
+
+
+@dataclass
+class BondBreak:
+    time_s: float
+    step: int
+    id_a: int
+    id_b: int
+    mode: str
+    sigma_max_pa: float
+    tau_max_pa: float
+    position_m: tuple
+
+
+def spec_row(spec: BondSpec, r_a: float, r_b: float) -> np.ndarray:
+    row = np.zeros(BL.N_BOND_PARAMS)
+    row[BL.B_SN] = spec.normal_stiffness_per_area
+    row[BL.B_ST] = spec.shear_stiffness_per_area
+    row[BL.B_SIGMA_C] = spec.critical_normal_stress
+    row[BL.B_TAU_C] = spec.critical_shear_stress
+    row[BL.B_RADIUS] = (spec.disk_radius if spec.disk_radius is not None
+                        else spec.disk_radius_scale * min(r_a, r_b))
+    row[BL.B_DAMPING] = spec.damping_ratio
+    row[BL.B_ROT_WEIGHTED] = 1.0 if spec.rotation_rate == "liggghts_weighted" else 0.0
+    row[BL.B_STRESS_ABS] = 1.0 if spec.normal_stress == "abs" else 0.0
+    row[BL.B_BREAK_ON_LOSS] = 1.0 if spec.break_on_contact_loss else 0.0
+    return row
+
+
+def _key(a, b):
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    return (lo << 32) | hi
+
+
+class BondSet:
+    """The bonds of a simulation (see the module docstring)."""
+
+    STATUS_INTACT, STATUS_BROKEN_NEW, STATUS_BROKEN_LOGGED = 1, 0, -1
+
+    def __init__(self):
+        self.bi = np.zeros(0, dtype=np.int64)   # slot of the first particle (smaller)
+        self.bj = np.zeros(0, dtype=np.int32)
+        self.params = np.zeros((0, BL.N_BOND_PARAMS))
+        self.state = np.zeros((0, BL.N_BOND_STATE))
+        self.status = np.zeros(0, dtype=np.int8)
+        self.event = np.zeros((0, 7))
+        self.ever = np.zeros(0, dtype=np.int64)  # sorted keys of pairs ever bonded
+        self.breaks: list[BondBreak] = []
+        self._history: list[tuple[float, int, int]] = []
+        self.created = 0
+        self._sorted = False
+        self.row_ptr = np.zeros(1, dtype=np.int64)
+        self.col_ptr = np.zeros(1, dtype=np.int64)
+        self.col_k = np.zeros(0, dtype=np.int32)
+        self.bf = np.zeros((0, 3))
+        self.bt = np.zeros((0, 3))
+
+    # ------------------------------------------------------------------ queries
+    def __len__(self) -> int:
+        return int(self.bi.shape[0])
+
+    def n_intact(self) -> int:
+        return int(np.sum(self.status == self.STATUS_INTACT))
+
+    @property
+    def n_broken(self) -> int:
+        return len(self.breaks)
+
+    def history(self) -> dict[str, np.ndarray]:
+        """Bond counts over time: time (s), intact, broken (cumulative)."""
+        h = np.asarray(self._history, dtype=float).reshape(-1, 3)
+        return {"time": h[:, 0], "intact": h[:, 1].astype(int), "broken": h[:, 2].astype(int)}
+
+    # ------------------------------------------------------------------ creation
+    def add(self, slots_a, slots_b, ids_a, ids_b, rows) -> int:
+        """Append bonds between slots (skipping pairs bonded before); returns the count."""
+        keys = _key(ids_a, ids_b)
+        keys, first = np.unique(keys, return_index=True)
+        fresh = ~np.isin(keys, self.ever)
+        idx = first[fresh]
+        if idx.size == 0:
+            return 0
+        a = np.asarray(slots_a, dtype=np.int64)[idx]
+        b = np.asarray(slots_b, dtype=np.int64)[idx]
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        self.bi = np.concatenate([self.bi, lo])
+        self.bj = np.concatenate([self.bj, hi.astype(np.int32)])
+        self.params = np.concatenate([self.params, np.asarray(rows)[idx]])
+        self.state = np.concatenate([self.state, np.zeros((idx.size, BL.N_BOND_STATE))])
+        self.status = np.concatenate([self.status, np.ones(idx.size, dtype=np.int8)])
+        self.event = np.concatenate([self.event, np.zeros((idx.size, 7))])
+        self.ever = np.union1d(self.ever, keys[fresh])
+        self.created += int(idx.size)
+        self._sorted = False
+        return int(idx.size)
+
+    # ------------------------------------------------------------------ bookkeeping
+    def remap(self, new_of_old: np.ndarray) -> None:
+        """Follow a permutation/compaction of the particle slots (−1: particle removed)."""
+        if len(self) == 0:
+            return
+        a = new_of_old[self.bi]
+        b = new_of_old[self.bj]
+        gone = (a < 0) | (b < 0)
+        if np.any(gone & (self.status == self.STATUS_INTACT)):
+            self.status[gone & (self.status == self.STATUS_INTACT)] = self.STATUS_BROKEN_LOGGED
+        keep = ~gone
+        a, b = a[keep], b[keep]
+        self._take(np.flatnonzero(keep))
+        swap = a > b
+        self.state[swap] *= -1.0
+        self.bi = np.where(swap, b, a).astype(np.int64)
+        self.bj = np.where(swap, a, b).astype(np.int32)
+        self._sorted = False
+
+    def _take(self, idx):
+        self.bi = self.bi[idx]
+        self.bj = self.bj[idx]
+        self.params = np.ascontiguousarray(self.params[idx])
+        self.state = np.ascontiguousarray(self.state[idx])
+        self.status = self.status[idx]
+        self.event = np.ascontiguousarray(self.event[idx])
+
+    def compact_and_index(self, n_particles: int) -> None:
+        """Drop broken bonds, sort by first particle, build the row and column indices."""
+        keep = np.flatnonzero(self.status == self.STATUS_INTACT)
+        if keep.size != len(self):
+            self._take(keep)
+        order = np.lexsort((self.bj, self.bi))
+        self._take(order)
+        counts = np.bincount(self.bi, minlength=n_particles)
+        self.row_ptr = np.zeros(n_particles + 1, dtype=np.int64)
+        np.cumsum(counts, out=self.row_ptr[1:])
+        order_j = np.argsort(self.bj, kind="stable")
+        self.col_k = order_j.astype(np.int32)
+        cj = np.bincount(self.bj, minlength=n_particles)
+        self.col_ptr = np.zeros(n_particles + 1, dtype=np.int64)
+        np.cumsum(cj, out=self.col_ptr[1:])
+        self.bf = np.zeros((len(self), 3))
+        self.bt = np.zeros((len(self), 3))
+        self._sorted = True
+
+    def collect_breaks(self, ids: np.ndarray, dt: float, time0: float) -> list[BondBreak]:
+        """Log bonds the kernel marked broken since the last call."""
+        new = np.flatnonzero(self.status == self.STATUS_BROKEN_NEW)
+        out = []
+        for b in new:
+            ev = self.event[b]
+            out.append(BondBreak(time_s=time0 + ev[0] * dt, step=int(ev[0]),
+                                 id_a=int(ids[self.bi[b]]), id_b=int(ids[self.bj[b]]),
+                                 mode=MODE_NAMES.get(int(ev[1]), "unknown"),
+                                 sigma_max_pa=float(ev[2]), tau_max_pa=float(ev[3]),
+                                 position_m=tuple(map(float, ev[4:7]))))
+        self.status[new] = self.STATUS_BROKEN_LOGGED
+        self.breaks.extend(out)
+        return out
+
+    def record(self, time: float) -> None:
+        self._history.append((time, self.n_intact(), len(self.breaks)))
+
+    # ------------------------------------------------------------------ output
+    def loads(self, x: np.ndarray, ids: np.ndarray) -> dict[str, np.ndarray]:
+        """Intact bonds now: ids, radius, normal/shear force and moments, σ_max, τ_max."""
+        sel = np.flatnonzero(self.status == self.STATUS_INTACT)
+        i, j = self.bi[sel], self.bj[sel]
+        d = x[j] - x[i]
+        n = d / np.linalg.norm(d, axis=1)[:, None]
+        st = self.state[sel]
+        sig = np.empty(sel.size)
+        tau = np.empty(sel.size)
+        for k, b in enumerate(sel):
+            s = self.state[b]
+            sig[k], tau[k] = BL.bond_stresses(*s, *n[k], self.params[b, BL.B_RADIUS],
+                                              self.params[b, BL.B_STRESS_ABS] != 0.0)
+        return {"id_a": ids[i], "id_b": ids[j], "disk_radius": self.params[sel, BL.B_RADIUS],
+                "normal_force": np.einsum("ij,ij->i", st[:, 0:3], n),
+                "shear_force": np.linalg.norm(st[:, 3:6], axis=1),
+                "twisting_moment": np.linalg.norm(st[:, 6:9], axis=1),
+                "bending_moment": np.linalg.norm(st[:, 9:12], axis=1),
+                "sigma_max": sig, "tau_max": tau}
+
+    def vtk_lines(self, sim):
+        st = sim._state
+        loads = self.loads(st.x, st.ids)
+        sel = np.flatnonzero(self.status == self.STATUS_INTACT)
+        seg = np.column_stack([self.bi[sel], self.bj[sel]]).astype(np.int64)
+        cell = {"sigma_max": loads["sigma_max"], "tau_max": loads["tau_max"],
+                "normal_force": loads["normal_force"], "shear_force": loads["shear_force"]}
+        return st.x, seg, cell
+
+    # ------------------------------------------------------------------ stability
+    def stable_dt(self, masses: np.ndarray, inertias: np.ndarray) -> tuple[float, float]:
+        """(guideline, limit) time steps of the bonds (s) — spec §3.9.
+
+        Highest bond frequency ω from the axial mode sqrt(S_n A/m*), the shear/rocking
+        mode sqrt(3.5 S_t A/m*), twisting sqrt(S_t J/I*) and bending sqrt(S_n J/2 / I*).
+        Guideline 0.1 · 2π/ω (a GUESS of the spec); symplectic Euler is unstable above 2/ω.
+        """
+        if len(self) == 0:
+            return math.inf, math.inf
+        p = self.params
+        rb = p[:, BL.B_RADIUS]
+        area = np.pi * rb**2
+        jp = 0.5 * np.pi * rb**4
+        ma, mb = masses[self.bi], masses[self.bj]
+        ia, ib = inertias[self.bi], inertias[self.bj]
+        m_star = ma * mb / (ma + mb)
+        i_star = ia * ib / (ia + ib)
+        w2 = np.max(np.stack([p[:, BL.B_SN] * area / m_star, 3.5 * p[:, BL.B_ST] * area / m_star,
+                              p[:, BL.B_ST] * jp / i_star, 0.5 * p[:, BL.B_SN] * jp / i_star]))
+        w = math.sqrt(float(w2))
+        return 0.1 * 2 * math.pi / w, 2.0 / w
+
+    # ------------------------------------------------------------------ persistence
+    def config(self) -> dict:
+        return {"created": self.created,
+                "breaks": [b.__dict__ for b in self.breaks],
+                "history": self._history}
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"bi": self.bi, "bj": self.bj, "params": self.params, "state": self.state,
+                "status": self.status, "event": self.event, "ever": self.ever,
+                "row_ptr": self.row_ptr, "col_ptr": self.col_ptr, "col_k": self.col_k,
+                "bf": self.bf, "bt": self.bt}
+
+    @classmethod
+    def from_saved(cls, config: dict, arrays: dict[str, np.ndarray]) -> BondSet:
+        b = cls()
+        for k, v in arrays.items():
+            setattr(b, k, np.array(v))
+        b.created = int(config["created"])
+        b.breaks = [BondBreak(**{**d, "position_m": tuple(d["position_m"])})
+                    for d in config["breaks"]]
+        b._history = [tuple(h) for h in config["history"]]
+        b._sorted = True
+        return b

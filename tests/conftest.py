@@ -1,0 +1,3 @@
+"""Shared test set-up: import plugdem first so its numba settings apply."""
+
+import plugdem  # noqa: F401
