@@ -52,3 +52,42 @@ def interactions_from(preset: dict[str, Any]) -> dict[tuple[str, str], Interacti
             raise ValueError(f"preset interaction key {key!r} must be 'materialA-materialB'")
         out[(parts[0], parts[1])] = Interaction(**vals)
     return out
+
+
+def parameter_names(preset: dict[str, Any], prefix: str = "") -> list[str]:
+    """Every numeric parameter of a preset as a dotted path, e.g.
+    ``interactions.substrate-substrate.restitution``."""
+    out = []
+    for k, v in preset.items():
+        if k.startswith("_"):
+            continue
+        path = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out += parameter_names(v, path + ".")
+        elif isinstance(v, int | float) and not isinstance(v, bool):
+            out.append(path)
+    return out
+
+
+def apply_params(preset: dict[str, Any], params: dict[str, float]) -> dict[str, Any]:
+    """A copy of ``preset`` with dotted-path parameters replaced (or added under an
+    existing table). Unknown tables are an error naming the path and the valid names."""
+    import copy
+
+    out = copy.deepcopy(preset)
+    for path, value in params.items():
+        keys = path.split(".")
+        node = out
+        for k in keys[:-1]:
+            if not isinstance(node, dict) or k not in node:
+                raise ValueError(f"parameter {path!r}: no table {k!r} in preset "
+                                 f"{preset.get('name')!r}; valid parameters: "
+                                 f"{parameter_names(preset)}")
+            node = node[k]
+        if not isinstance(node, dict):
+            raise ValueError(f"parameter {path!r}: {keys[-2]!r} is not a table")
+        old = node.get(keys[-1])
+        if old is not None and not isinstance(old, int | float):
+            raise ValueError(f"parameter {path!r}: the preset value {old!r} is not a number")
+        node[keys[-1]] = float(value)
+    return out

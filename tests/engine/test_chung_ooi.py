@@ -204,11 +204,11 @@ def test_4_oblique_impact_constant_speed(impacts, chung_ooi_ref, key, angle):
 # --------------------------------------------------------------------------- Test 5
 #: this engine's micro-slip results (ψ₁ → (ψ₂, Ω)), steps_per_contact = 300: a regression
 #: fixture of our own code (the paper's curves are code-dependent, spec §5.2)
-T5_MICROSLIP = {
-    "steel": {1: (0.640, -0.257), 2: (-0.313, -1.649), 3: (-1.037, -2.879),
-              4: (-1.425, -3.869), 5: (-1.445, -4.597), 6: (-0.961, -4.965)},
-    "polyethylene": {1: (0.365, -0.450), 2: (-0.611, -1.852), 3: (-1.309, -3.056),
-                     4: (-1.630, -3.994), 5: (-1.539, -4.640), 6: (-0.891, -4.891)},
+T5_MICROSLIP = {  # this engine (wall lever arm R − δ/2)
+    "steel": {1: (0.653, -0.247), 2: (-0.295, -1.638), 3: (-1.019, -2.868),
+              4: (-1.412, -3.862), 5: (-1.441, -4.597), 6: (-0.971, -4.976)},
+    "polyethylene": {1: (0.421, -0.412), 2: (-0.538, -1.807), 3: (-1.240, -3.018),
+                     4: (-1.582, -3.974), 5: (-1.531, -4.650), 6: (-0.945, -4.945)},
 }
 #: the spec's reference implementation of §1 (steel): ψ₁ → ψ₂, and Ω at ψ₁ = 2, 4
 T5_REFIMPL_STEEL_PSI2 = {1: 0.67, 2: -0.28, 3: -1.00, 4: -1.40, 5: -1.44, 6: -0.98}
