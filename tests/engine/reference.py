@@ -102,7 +102,7 @@ class ReferenceForces:
                 h = self.hist.get(key, np.zeros(3))
                 delta = r[i] - s[i]
                 nvec = -nw
-                ai = r[i] - delta
+                ai = r[i] - delta / 2  # lever arm R − δ/2, wall = body j
                 u = v[i] + ai * np.cross(w[i], nvec)
                 pp = table[mat[i], sim.material_index(wall.material)]
                 out = HM(*nvec, delta, *u, r[i], m[i], pp[C.P_ESTAR], pp[C.P_GSTAR],

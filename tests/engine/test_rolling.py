@@ -37,7 +37,8 @@ INERTIA = 0.4 * MASS * R**2
 E_STAR = effective_youngs_modulus(BALL, FLOOR)
 G_STAR = effective_shear_modulus(BALL, FLOOR)
 DELTA_EQ = (3.0 * MASS * G / (4.0 * E_STAR * math.sqrt(R))) ** (2.0 / 3.0)
-LEVER = R - 0.5 * DELTA_EQ
+LEVER = R - 0.5 * DELTA_EQ  # centre to contact point (engine convention)
+HEIGHT = R - DELTA_EQ  # centre height above the floor at rest
 
 
 def _sim(model, w, v=(0.0, 0.0, 0.0), rolling_damping=0.3, options=None):
@@ -46,7 +47,7 @@ def _sim(model, w, v=(0.0, 0.0, 0.0), rolling_damping=0.3, options=None):
     sim = Simulation(materials=[BALL, FLOOR],
                      interactions={("ball", "ball"): inter, ("ball", "floor"): inter},
                      gravity=(0, 0, -G), dt=None, options=options, wall_record_every=0)
-    sim.add_particles([[0.0, 0.0, LEVER]], R, material="ball", velocities=[v],
+    sim.add_particles([[0.0, 0.0, HEIGHT]], R, material="ball", velocities=[v],
                       angular_velocities=[w])
     sim.add_plane([0, 0, 0], [0, 0, 1], material="floor", name="floor")
     return sim
@@ -219,7 +220,7 @@ def test_cdt_pure_torsion_on_an_oblique_plane_keeps_its_spin(limit):
                      interactions={("ball", "ball"): inter, ("ball", "floor"): inter},
                      gravity=-G * nrm, dt=None, wall_record_every=0,
                      options=ContactOptions(rolling_limit_reversal=limit))
-    sim.add_particles([nrm * LEVER], R, material="ball", angular_velocities=[20.0 * nrm])
+    sim.add_particles([nrm * HEIGHT], R, material="ball", angular_velocities=[20.0 * nrm])
     sim.add_plane([0, 0, 0], nrm, material="floor", name="floor")
     sim.run(steps=2000)
     w = sim.particles.angular_velocities[0]
