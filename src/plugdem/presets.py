@@ -91,3 +91,27 @@ def apply_params(preset: dict[str, Any], params: dict[str, float]) -> dict[str, 
             raise ValueError(f"parameter {path!r}: the preset value {old!r} is not a number")
         node[keys[-1]] = float(value)
     return out
+
+
+def bond_specs_from(preset: dict[str, Any]) -> dict[tuple[str, str], Any]:
+    from plugdem.materials import BondSpec
+
+    out = {}
+    for key, vals in preset.get("bonds", {}).items():
+        parts = key.split("-")
+        if len(parts) != 2:
+            raise ValueError(f"preset bond key {key!r} must be 'materialA-materialB'")
+        out[(parts[0], parts[1])] = BondSpec(**vals)
+    return out
+
+
+def simulation_from(preset: dict[str, Any], **kwargs):
+    """A Simulation with the preset's materials, interactions and bond specs."""
+    from plugdem.engine.simulation import Simulation
+
+    return Simulation(materials_from(preset), interactions_from(preset),
+                      bonds=bond_specs_from(preset), **kwargs)
+
+
+def contact_radius_scale(preset: dict[str, Any], material: str) -> float:
+    return float(preset.get("contact_radius_scale", {}).get(material, 1.0))

@@ -289,6 +289,18 @@ class Simulation:
             if "wall_center" in self._lists:
                 self._sync_walls_to_arrays()
 
+    def remove_wall(self, name: str) -> None:
+        """Take a wall out of the simulation (e.g. lift away a mould)."""
+        if name not in self.walls:
+            raise ValueError(f"unknown wall {name!r}; walls: {list(self.walls)}")
+        wall = self.walls.pop(name)
+        self._wall_list.remove(wall)
+        self._walls_dirty = True
+        # wall-slot history refers to primitive indices that shift: drop it with the list
+        for key in ("wrow_ptr", "wprim", "whist", "wrhist"):
+            self._lists.pop(key, None)
+        self._invalidate()
+
     def _add_wall(self, name, material, kind, types, rows, center) -> Wall:
         self.material_index(material)
         if name is None:
@@ -302,6 +314,23 @@ class Simulation:
         self._invalidate()
         return wall
 
+    def set_interaction(self, pair: tuple[str, str], interaction: Interaction) -> None:
+        """Replace the contact parameters of a material pair (e.g. after loading a cached
+        specimen, to run a test with the parameters under calibration)."""
+        new = dict(self.interactions)
+        new[pair_key(*pair)] = interaction
+        self.interactions = normalise_interactions(self.materials, new)
+        uses_epsd = self._uses_model("epsd")
+        self._table = pair_table(self.materials, self.interactions)
+        if self._uses_model("epsd") != uses_epsd:
+            self._invalidate()
+
+    def set_bond_spec(self, pair: tuple[str, str], spec: BondSpec) -> None:
+        """Parameters for bonds created from now on between this material pair."""
+        for name in pair:
+            self.material_index(name)
+        self.bond_specs[pair_key(*pair)] = spec
+
     # ------------------------------------------------------------------ bonds
     @property
     def bonds(self) -> BondSet:
@@ -314,8 +343,12 @@ class Simulation:
         shear force, twisting and bending moments (N, N·m), σ_max and τ_max (Pa)."""
         return self._bonds.loads(self._state.x, self._state.ids)
 
-    def create_bonds(self, at_time: float | None = None) -> int:
+    def create_bonds(self, at_time: float | None = None,
+                     pairs: list[tuple[str, str]] | None = None) -> int:
         """Bond every pair of bondable materials whose contact spheres overlap.
+
+        ``pairs`` restricts this to some material pairs, e.g. ``[("substrate",
+        "substrate"), ("root", "substrate")]`` when the root has its own bond list.
 
         Now (``at_time=None``; returns the number of bonds made) or when the simulated
         time reaches ``at_time`` (s; returns 0 now). A pair bonds at most once, ever.
@@ -328,6 +361,7 @@ class Simulation:
                 raise ValueError(f"create_bonds: at_time={at_time} s is in the past "
                                  f"(time is {self.time} s)")
             self._bond_time = float(at_time)
+            self._bond_pairs = pairs
             return 0
         from scipy.spatial import cKDTree
 
@@ -343,6 +377,12 @@ class Simulation:
         dist = np.linalg.norm(st.x[a] - st.x[b], axis=1)
         close = dist < rc[a] + rc[b]
         a, b = a[close], b[close]
+        if pairs is not None:
+            want = {pair_key(*p) for p in pairs}
+            names = self.material_names
+            ok = np.array([pair_key(names[st.material[i]], names[st.material[j]]) in want
+                           for i, j in zip(a, b, strict=True)], dtype=bool)
+            a, b = a[ok], b[ok]
         return self._bond_slots(a, b)
 
     def add_bonds(self, id_pairs, spec: BondSpec | None = None) -> int:
@@ -754,7 +794,7 @@ class Simulation:
                     due = int(math.ceil(self._bond_time / dt - 1e-9)) - self.step_count
                     if due <= 0:
                         self._bond_time = None
-                        self.create_bonds()
+                        self.create_bonds(pairs=getattr(self, "_bond_pairs", None))
                         self._prepare()
                     else:
                         chunk = min(chunk, due)

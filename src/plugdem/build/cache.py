@@ -1,0 +1,54 @@
+"""Specimen cache: a specimen is a pure function of its builder settings and seed.
+
+``cached(builder, settings, seed, build)`` returns a fresh Simulation loaded from the
+checkpoint stored under a key derived from (builder name, settings, seed, plugdem
+version), building it with ``build()`` and saving it the first time. Calibration runs
+thus reuse one packing for every design point instead of rebuilding it.
+
+Location: ``$PLUGDEM_CACHE/specimens`` (default ``~/.cache/plugdem/specimens``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import plugdem
+from plugdem.engine.simulation import Simulation
+
+
+def cache_root() -> Path:
+    root = os.environ.get("PLUGDEM_CACHE") or os.path.join(Path.home(), ".cache", "plugdem")
+    p = Path(root) / "specimens"
+    p.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+def specimen_key(builder: str, settings: dict, seed: int) -> str:
+    blob = json.dumps({"builder": builder, "settings": settings, "seed": int(seed),
+                       "version": plugdem.__version__}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:24]
+
+
+def cached(builder: str, settings: dict, seed: int,
+           build: Callable[[], tuple[Simulation, dict]], *, use_cache: bool = True
+           ) -> tuple[Simulation, dict, bool]:
+    """(simulation, build info, came_from_cache)."""
+    key = specimen_key(builder, settings, seed)
+    path = cache_root() / f"{builder}-{key}.npz"
+    info_path = path.with_suffix(".json")
+    if use_cache and path.exists() and info_path.exists():
+        try:
+            return Simulation.load(path), json.loads(info_path.read_text()), True
+        except (ValueError, OSError):
+            pass  # unreadable: rebuild
+    sim, info = build()
+    if use_cache:
+        sim.save(path)
+        tmp = info_path.with_name(f".{info_path.name}.tmp")
+        tmp.write_text(json.dumps(info, default=str))
+        os.replace(tmp, info_path)
+    return sim, info, False
