@@ -69,7 +69,8 @@ def main(argv=None) -> int:
     vmean = float(np.sum(numfrac * math.pi / 6 * d**3))
     lx = ly = lc.BOX_XY
     zins0 = 0.001
-    zins1 = zins0 + args.n * vmean / (lx * ly * args.insert_fraction)
+    # at least 10 mm: with all_in yes a 3 mm sphere needs room for its centre
+    zins1 = zins0 + max(0.01, args.n * vmean / (lx * ly * args.insert_fraction))
     ztop = max(lc.DOMAIN_TOP, zins1 + 0.005)
     fall = math.sqrt(2 * zins1 / 9.81)
     tmin_steps = int(math.ceil((1.5 * fall + 0.02) / args.dt / args.check_every)) * args.check_every
