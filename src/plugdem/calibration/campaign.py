@@ -1,0 +1,483 @@
+"""A campaign: a plan executed block by block, stage by stage, into a campaign folder.
+
+:class:`Campaign` resolves the preset and each block's experiment configuration (once,
+before anything runs, so a wrong setting or parameter name is an input error), then
+runs the stages of :mod:`plugdem.calibration.stages` in order, giving them a context
+whose ``run`` sends design points to the :class:`~plugdem.runner.Runner`. Stage
+results go to the store's ``stages`` table (models also as JSON files under
+``models/``); the calibrated set goes to the ``calibrated`` table and to
+``calibrated_preset.toml``.
+
+Every run's parameters are, in increasing priority: the plan's ``[fixed]``, the
+calibrated values of the blocks named in ``use_calibrated``, the block's ``fixed``,
+the held values of inactive factors, and the design point itself.
+
+Exit codes carried by the result and the errors: 0 done; 1 stopped by a failure
+policy, a stage that cannot conclude, or a verification beyond its tolerance; 2 bad
+plan or input (:class:`CampaignInputError`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import plugdem
+from plugdem.calibration import stages as st
+from plugdem.calibration.checks import source_stage
+from plugdem.calibration.plan import CalibrationBlock, Plan
+from plugdem.calibration.preset_out import calibrated_preset, write_toml
+from plugdem.runner import (
+    Executor,
+    ExperimentConfig,
+    PlannedRun,
+    Runner,
+    RunRecord,
+    SerialExecutor,
+    Store,
+    derive_seed,
+)
+from plugdem.runner.store import STORE_NAME, dumps, now
+
+PRESET_NAME = "calibrated_preset.toml"
+
+
+class CampaignInputError(ValueError):
+    """Bad input found before running (exit code 2)."""
+
+    exit_code = 2
+
+
+class PolicyStop(RuntimeError):
+    """A stage's failed runs exceed the plan's failure policy (exit code 1)."""
+
+    exit_code = 1
+
+
+class Reporter:
+    """Progress hooks (the CLI draws rich progress bars with them). All optional."""
+
+    def campaign_started(self, campaign: Campaign) -> None: ...
+
+    def stage_started(self, block: str, stage: str, type_: str) -> None: ...
+
+    def runs_planned(self, block: str, stage: str, n: int) -> None: ...
+
+    def run_recorded(self, record: RunRecord, executed: bool) -> None: ...
+
+    def stage_finished(self, block: str, stage: str, status: str, line: str) -> None: ...
+
+
+@dataclass
+class CalibratedValue:
+    param: str
+    value: float
+    block: str
+    stage: str
+    method: str
+
+
+@dataclass
+class BlockOutcome:
+    label: str
+    experiment: str
+    calibrated: dict[str, CalibratedValue] = field(default_factory=dict)
+    verification: dict[str, Any] | None = None  # the last verify/check stage's result
+    passed: bool | None = None
+    status: str = "not started"  # done | stopped | failed | not started
+    message: str = ""
+    joint: dict[str, dict[str, Any]] = field(default_factory=dict)  # joint stage results
+
+
+@dataclass
+class CampaignResult:
+    plan: str
+    out_dir: Path
+    blocks: list[BlockOutcome]
+    calibrated: dict[str, CalibratedValue]
+    preset_path: Path | None
+    exit_code: int
+    message: str
+    executed: int
+    quick: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "plan": self.plan, "out_dir": str(self.out_dir), "exit_code": self.exit_code,
+            "message": self.message, "executed_runs": self.executed, "quick": self.quick,
+            "calibrated_preset": str(self.preset_path) if self.preset_path else None,
+            "calibrated": {p: {"value": c.value, "block": c.block, "stage": c.stage,
+                               "method": c.method} for p, c in self.calibrated.items()},
+            "blocks": [{"name": b.label, "experiment": b.experiment, "status": b.status,
+                        "passed": b.passed, "verification": b.verification,
+                        "joint": b.joint, "message": b.message,
+                        "calibrated": {p: c.value for p, c in b.calibrated.items()}}
+                       for b in self.blocks],
+        }
+
+
+class _Context:
+    """What a stage function sees (:class:`~plugdem.calibration.stages.StageContext`)."""
+
+    def __init__(self, campaign: Campaign, block_index: int, block: CalibrationBlock):
+        self.campaign = campaign
+        self.plan = campaign.plan
+        self.block = block
+        self.block_index = block_index
+        self.quick = campaign.quick
+        self.outputs: dict[str, st.StageOutput] = {}
+        self.base = campaign.base_params(block)
+        self._failures: dict[str, list[RunRecord]] = {}
+
+    def params(self, hold: dict[str, float], values: dict[str, float]) -> dict[str, float]:
+        return {k: float(v) for k, v in {**self.base, **hold, **values}.items()}
+
+    def seed(self, *labels: object) -> int:
+        return derive_seed(self.plan.seed, self.block.label, *labels)
+
+    def block_params(self, label: str) -> dict[str, float]:
+        """Parameters another (earlier) block's runs used, plus its calibrated values."""
+        block = self.plan.block(label)
+        out = dict(self.campaign.base_params(block))
+        done = (self.campaign.current if label == self.block.label
+                else self.campaign.block_results[label])
+        out.update({p: c.value for p, c in done.calibrated.items()})
+        return out
+
+    def config_of(self, label: str) -> ExperimentConfig:
+        return self.campaign.configs[label]
+
+    def calibrated_value(self, param: str) -> float | None:
+        cur = self.campaign.current.calibrated.get(param)
+        if cur is not None:
+            return cur.value
+        for b in reversed(self.campaign.blocks_done):
+            if param in b.calibrated:
+                return b.calibrated[param].value
+        v = self.base.get(param)
+        return None if v is None else float(v)
+
+    def run(self, stage, points: Sequence[dict[str, float]], start_index: int = 0,
+            configs: Sequence[ExperimentConfig] | None = None,
+            point_of: Callable[[int], int] | None = None) -> list[RunRecord]:
+        cfg = self.campaign.configs[self.block.label]
+        planned = []
+        for i, p in enumerate(points):
+            point = point_of(start_index + i) if point_of else start_index + i
+            planned.append(PlannedRun(
+                block=self.block.label, stage=stage.label, point=point,
+                config=configs[i] if configs is not None else cfg,
+                params={k: float(v) for k, v in p.items()},
+                seed=self.seed(stage.label, point)))
+        rep = self.campaign.reporter
+        rep.runs_planned(self.block.label, stage.label, len(planned))
+        records = self.campaign.runner.run(planned, rep.run_recorded)
+        seen = self._failures.setdefault(stage.label, [])
+        seen += records
+        self._check_policy(stage, seen)
+        return records
+
+    def _check_policy(self, stage, records: list[RunRecord]) -> None:
+        unique = {r.key: r for r in records}
+        failed = [r for r in unique.values() if r.status == "failed"]
+        if not failed:
+            return
+        max_n, max_frac = self.plan.policy(self.block, stage)
+        n = len(unique)
+        over = (max_n is not None and len(failed) > max_n) or \
+            (max_frac is not None and len(failed) > max_frac * n)
+        if over:
+            rule = (f"max_failures = {max_n}" if max_n is not None else
+                    f"max_failure_fraction = {max_frac:g}")
+            first = (failed[0].error or "").splitlines()[0]
+            raise PolicyStop(
+                f"{self.block.label}/{stage.label}: {len(failed)} of {n} runs failed, more "
+                f"than the failure policy allows ({rule}); first error (point "
+                f"{failed[0].point}): {first}. The store keeps every finished run: fix the "
+                "cause and rerun with --resume (add --retry-failed to run the failed ones "
+                "again)")
+
+
+class Campaign:
+    """Run a plan into ``out_dir`` (see the module docstring)."""
+
+    def __init__(self, plan: Plan, out_dir: str | Path, executor: Executor | None = None,
+                 *, quick: bool = False, resume: bool = False, retry_failed: bool = False,
+                 reporter: Reporter | None = None):
+        self.plan = plan
+        self.out_dir = Path(out_dir)
+        self.executor = executor or SerialExecutor()
+        self.quick = quick
+        self.resume = resume
+        self.retry_failed = retry_failed
+        self.reporter = reporter or Reporter()
+        self.configs: dict[str, ExperimentConfig] = {}
+        self.block_results: dict[str, BlockOutcome] = {}
+        self.blocks_done: list[BlockOutcome] = []
+        self.current: BlockOutcome = BlockOutcome("", "")
+        self.preset: dict[str, Any] = {}
+        self.store: Store | None = None
+        self.runner: Runner | None = None
+
+    # ---- set-up -----------------------------------------------------------------------
+    def base_params(self, block: CalibrationBlock) -> dict[str, float]:
+        out = dict(self.plan.fixed)
+        used = ([b.label for b in self.plan.calibration[: self.plan.calibration.index(block)]]
+                if block.use_calibrated == "all" else block.use_calibrated)
+        for label in used:
+            res = self.block_results.get(label)
+            if res is not None:
+                out.update({p: c.value for p, c in res.calibrated.items()})
+        out.update(block.fixed)
+        return {k: float(v) for k, v in out.items()}
+
+    def prepare(self) -> None:
+        """Resolve the preset and experiment configurations; check parameter names.
+        Raises :class:`CampaignInputError`."""
+        from plugdem.presets import apply_params, load_preset
+
+        try:
+            self.preset = load_preset(self.plan.preset_location())
+        except ValueError as exc:
+            raise CampaignInputError(f"preset: {exc}") from None
+        preset_doc = {k: v for k, v in self.preset.items() if not k.startswith("_")}
+        for i, block in enumerate(self.plan.calibration):
+            where = f"calibration[{i}] ({block.label})"
+            kwargs = dict(block.settings)
+            if self.quick:
+                kwargs.update(block.quick)
+                kwargs["quick"] = True
+            kwargs.setdefault("preset", preset_doc)
+            try:
+                self.configs[block.label] = ExperimentConfig.build(block.experiment, kwargs)
+            except (TypeError, ValueError) as exc:
+                table = "settings" + (" / quick" if self.quick and block.quick else "")
+                raise CampaignInputError(f"{where}.{table}: experiment {block.experiment!r} "
+                                         f"rejects its settings: {exc}") from None
+            names = {**self.plan.fixed, **block.fixed,
+                     **{f.name: f.low for f in block.factors}}
+            for s in block.stages:
+                for n in getattr(s, "factors", None) or []:
+                    names.setdefault(n, 0.0)
+            for n, v in names.items():
+                try:
+                    apply_params(preset_doc, {n: v})
+                except ValueError as exc:
+                    raise CampaignInputError(f"{where}: parameter {n!r}: {exc}") from None
+
+    def _open_store(self) -> Store:
+        path = self.out_dir / STORE_NAME
+        existed = path.exists()
+        store = Store(path)
+        meta = store.meta()
+        if existed and "plan_name" in meta:
+            if not self.resume:
+                n = sum(sum(c.values()) for c in store.counts().values())
+                store.close()
+                raise CampaignInputError(
+                    f"{self.out_dir} already holds campaign {meta['plan_name']!r} ({n} runs "
+                    "recorded); pass --resume to continue it, or choose another --out")
+            if meta.get("quick") != str(self.quick).lower():
+                store.close()
+                was = "with" if meta.get("quick") == "true" else "without"
+                raise CampaignInputError(
+                    f"{self.out_dir} was run {was} --quick; resume it the same way "
+                    "(quick and standard runs do not mix in one campaign)")
+        store.set_meta({"plan_name": self.plan.name, "plan_path": self.plan.source,
+                        "plan_text": self.plan.text, "quick": str(self.quick).lower(),
+                        "plugdem_version": plugdem.__version__, "state": "running",
+                        "message": "", "executor": self.executor.describe()})
+        return store
+
+    # ---- running ----------------------------------------------------------------------
+    def run(self) -> CampaignResult:
+        self.prepare()
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.store = self._open_store()
+        if self.plan.text:
+            (self.out_dir / "plan.toml").write_text(self.plan.text)
+        self.runner = Runner(self.store, self.executor, self.out_dir,
+                             retry_failed=self.retry_failed)
+        self.reporter.campaign_started(self)
+        exit_code, message = 0, ""
+        outcomes: list[BlockOutcome] = []
+        for bi, block in enumerate(self.plan.calibration):
+            outcome = self._run_block(bi, block)
+            outcomes.append(outcome)
+            if outcome.status != "done":
+                exit_code, message = 1, outcome.message
+                break
+        for block in self.plan.calibration[len(outcomes):]:
+            outcomes.append(BlockOutcome(block.label, block.experiment))
+        calibrated: dict[str, CalibratedValue] = {}
+        for o in outcomes:
+            calibrated.update(o.calibrated)
+        preset_path = None
+        if exit_code == 0:
+            preset_path = self._write_preset(calibrated, outcomes)
+            failed = [o.label for o in outcomes if o.passed is False]
+            if failed:
+                exit_code = 1
+                message = (f"verification beyond tolerance in {', '.join(failed)}; the "
+                           f"calibrated preset was written all the same ({preset_path})")
+            else:
+                message = f"calibrated preset written to {preset_path}"
+        self.store.set_calibrated([(c.param, c.value, c.block, c.stage, c.method)
+                                   for c in calibrated.values()])
+        state = "done" if exit_code == 0 else ("verification_failed" if preset_path
+                                               else "stopped")
+        self.store.set_meta({"state": state, "message": message, "finished_at": now()})
+        result = CampaignResult(self.plan.name, self.out_dir, outcomes, calibrated,
+                                preset_path, exit_code, message, self.runner.executed,
+                                self.quick)
+        (self.out_dir / "summary.json").write_text(dumps(result.to_dict()))
+        self.store.close()
+        return result
+
+    def _run_block(self, bi: int, block: CalibrationBlock) -> BlockOutcome:
+        outcome = BlockOutcome(block.label, block.experiment)
+        self.current = outcome
+        ctx = _Context(self, bi, block)
+        hold: dict[str, float] = {}
+        point: dict[str, float] | None = None
+        point_stage, point_method, hold_stage = "", "", ""
+        for si, stage in enumerate(block.stages):
+            self.store.start_stage(block.label, stage.label, stage.type, bi, si)
+            self.reporter.stage_started(block.label, stage.label, stage.type)
+            try:
+                out = self._dispatch(stage, ctx, hold, point)
+            except (PolicyStop, st.StageError) as exc:
+                status = "stopped" if isinstance(exc, PolicyStop) else "failed"
+                self.store.finish_stage(block.label, stage.label, status, None, str(exc))
+                self.reporter.stage_finished(block.label, stage.label, status, str(exc))
+                outcome.status, outcome.message = status, str(exc)
+                self.block_results[block.label] = outcome
+                return outcome
+            result = dict(out.result)
+            if out.models:
+                result["model_files"] = self._save_models(block.label, stage.label,
+                                                          out.models)
+            self.store.finish_stage(block.label, stage.label, "done", result)
+            self.reporter.stage_finished(block.label, stage.label, "done",
+                                         _stage_line(out))
+            ctx.outputs[stage.label] = out
+            if out.region is not None and out.type in ("screening", "ascent", "rsm"):
+                hold, hold_stage = dict(out.region.hold), stage.label
+            if out.point is not None and (out.type != "joint" or out.adopt):
+                point, point_stage, point_method = dict(out.point), stage.label, out.method
+                if out.type == "verify":  # the value comes from the stage it verified
+                    point_stage = block.stages[source_stage(block, si)].label
+            if out.type == "joint":
+                outcome.joint[stage.label] = {k: out.result[k] for k in (
+                    "optimum", "sequential", "tradeoff", "verification", "adopted")}
+            if out.type in ("verify", "check"):
+                outcome.verification = out.result
+                if out.passed is not None:
+                    outcome.passed = (outcome.passed is not False) and out.passed
+            outcome.calibrated = self._calibrated(block, hold, hold_stage, point,
+                                                  point_stage, point_method)
+        outcome.status = "done"
+        self.block_results[block.label] = outcome
+        self.blocks_done.append(outcome)
+        return outcome
+
+    def _dispatch(self, stage, ctx, hold, point) -> st.StageOutput:
+        if stage.type == "screening":
+            return st.run_screening(stage, ctx)
+        if stage.type == "ascent":
+            return st.run_ascent(stage, ctx)
+        if stage.type == "rsm":
+            return st.run_rsm(stage, ctx)
+        if stage.type == "optimise":
+            return st.run_optimise(stage, ctx)
+        if stage.type == "verify":
+            return st.run_verify(stage, ctx)
+        if stage.type == "joint":
+            return st.run_joint(stage, ctx)
+        return st.run_check(stage, ctx, hold, point)
+
+    @staticmethod
+    def _calibrated(block, hold, hold_stage, point, point_stage, method
+                    ) -> dict[str, CalibratedValue]:
+        out: dict[str, CalibratedValue] = {}
+        if point is None:
+            return out
+        for p, v in hold.items():
+            out[p] = CalibratedValue(p, float(v), block.label, hold_stage,
+                                     "held at the centre of its range (not an active factor)")
+        for p, v in point.items():
+            out[p] = CalibratedValue(p, float(v), block.label, point_stage, method)
+        return out
+
+    def _save_models(self, block: str, stage: str, models: dict) -> dict[str, str]:
+        folder = self.out_dir / "models" / _safe(block) / _safe(stage)
+        folder.mkdir(parents=True, exist_ok=True)
+        files = {}
+        for name, rs in models.items():
+            path = folder / f"{_safe(name)}.json"
+            tmp = path.with_name(f".{path.name}.tmp")
+            rs.save(tmp)
+            tmp.replace(path)
+            files[name] = str(path.relative_to(self.out_dir))
+        return files
+
+    def _write_preset(self, calibrated: dict[str, CalibratedValue],
+                      outcomes: list[BlockOutcome]) -> Path:
+        params = {}
+        for p, c in calibrated.items():
+            entry = {"value": c.value, "block": c.block, "stage": c.stage, "method": c.method}
+            ver = next((o.verification for o in outcomes if o.label == c.block), None)
+            if ver and "responses" in ver:
+                entry["verification"] = {
+                    r: {k: v for k, v in row.items() if k in ("mean", "std", "n", "target",
+                                                             "relative_error_percent")
+                        and v is not None and not (isinstance(v, float) and math.isnan(v))}
+                    for r, row in ver["responses"].items()}
+            params[p] = entry
+        provenance = {
+            "plan": self.plan.name, "plan_file": self.plan.source,
+            "campaign": str(self.out_dir.resolve()), "base_preset": self.plan.preset,
+            "plugdem_version": plugdem.__version__, "written_at": now(),
+            "quick": self.quick, "parameters": params,
+        }
+        data = calibrated_preset(self.preset, {p: c.value for p, c in calibrated.items()},
+                                 json.loads(dumps(provenance)))
+        comment = (f"Calibrated preset written by `plugdem calibrate` from plan "
+                   f"{self.plan.name!r}\n(base preset {self.plan.preset!r}); the "
+                   "[calibration] table says where each value came from.")
+        return write_toml(self.out_dir / PRESET_NAME, data, comment)
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def _stage_line(out: st.StageOutput) -> str:
+    r = out.result
+    if out.type == "screening":
+        return f"selected {', '.join(r['selected'])} (ranking {', '.join(r['ranking'])})"
+    if out.type == "ascent":
+        return f"{r['stop']}; best step {r['best']}"
+    if out.type == "rsm":
+        parts = [f"{n}: R² {m['r2']:.4f}" for n, m in r["models"].items()
+                 if m.get("r2") is not None]
+        return f"{r['design']['kind']}, {r['design']['n_runs']} runs; " + ", ".join(parts)
+    if out.type == "optimise":
+        pt = ", ".join(f"{k} = {v:.4g}" for k, v in r["point"].items())
+        return f"optimum {pt} (desirability {r['solutions'][0]['desirability']:.3f})"
+    if out.type == "verify":
+        parts = [f"{n}: {row['mean']:.4g} ({row.get('relative_error_percent', 0) or 0:+.2f} %)"
+                 for n, row in r["responses"].items()]
+        return "; ".join(parts) + ("" if r["passed"] is None else
+                                   (" — within tolerance" if r["passed"]
+                                    else " — BEYOND TOLERANCE"))
+    if out.type == "joint":
+        pt = ", ".join(f"{k} = {v:.4g}" for k, v in r["optimum"]["point"].items())
+        return f"joint optimum {pt}"
+    if out.type == "check":
+        return "; ".join(f"{n} = {row['mean']:.4g}" for n, row in r["responses"].items())
+    return ""

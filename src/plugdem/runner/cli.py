@@ -1,0 +1,346 @@
+"""``plugdem calibrate`` and ``plugdem status``.
+
+Exit codes: 0 done; 1 the campaign was stopped by its failure policy, a stage could not
+conclude, or a verification was beyond its tolerance; 2 bad plan or input.
+Human output (rich) by default, ``--json`` for scripts (the JSON goes to stdout, the
+progress lines to stderr).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich import box
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+)
+from rich.table import Table
+
+EXIT_OK, EXIT_STOPPED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _console(stderr: bool = False) -> Console:
+    stream = sys.stderr if stderr else sys.stdout
+    return Console(file=stream, width=None if stream.isatty() else 110, soft_wrap=False,
+                   highlight=False)
+
+
+def _fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
+    typer.echo(f"error: {message}", err=True)
+    return typer.Exit(code)
+
+
+class RichReporter:
+    """Progress bars per stage (on a terminal) and one line per finished stage."""
+
+    def __init__(self, console: Console):
+        self.console = console
+        self.progress = Progress(
+            TextColumn("{task.description:<28}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=console,
+            transient=True, disable=not console.is_terminal)
+        self.task: TaskID | None = None
+        self.counts = {"new": 0, "stored": 0, "failed": 0}
+
+    def campaign_started(self, campaign) -> None:
+        self.console.print(f"campaign {campaign.plan.name!r} → {campaign.out_dir} "
+                           f"({campaign.executor.describe()}"
+                           f"{', quick' if campaign.quick else ''})")
+        self.progress.start()
+
+    def stage_started(self, block: str, stage: str, type_: str) -> None:
+        self.counts = {"new": 0, "stored": 0, "failed": 0}
+        label = f"{block}/{stage}" if stage == type_ else f"{block}/{stage} ({type_})"
+        self.task = self.progress.add_task(label, total=0, info="")
+
+    def runs_planned(self, block: str, stage: str, n: int) -> None:
+        if self.task is not None:
+            task = self.progress.tasks[-1]
+            self.progress.update(self.task, total=(task.total or 0) + n)
+
+    def run_recorded(self, record, executed: bool) -> None:
+        self.counts["new" if executed else "stored"] += 1
+        self.counts["failed"] += record.status == "failed"
+        if self.task is not None:
+            self.progress.update(self.task, advance=1, info=self._info())
+
+    def _info(self) -> str:
+        c = self.counts
+        parts = [f"{c['new']} new"] + ([f"{c['stored']} from the store"] if c["stored"] else [])
+        if c["failed"]:
+            parts.append(f"{c['failed']} failed")
+        return ", ".join(parts)
+
+    def stage_finished(self, block: str, stage: str, status: str, line: str) -> None:
+        if self.task is not None:
+            self.progress.remove_task(self.task)
+            self.task = None
+        n = self.counts["new"] + self.counts["stored"]
+        runs = f"{n} run{'s' if n != 1 else ''} ({self._info()})" if n else "no runs"
+        mark = {"done": "✓", "stopped": "✗", "failed": "✗"}.get(status, "?")
+        self.console.print(f"{mark} {block}/{stage}: {runs}; {line}", soft_wrap=True)
+
+    def close(self) -> None:
+        self.progress.stop()
+
+
+def _summary_tables(result) -> list[Table]:
+    t = Table(title="Calibration summary", box=box.SIMPLE_HEAD, title_justify="left")
+    for col in ("block", "response", "target", "spread", "measured (mean ± sd, n)",
+                "rel. error", "check"):
+        t.add_column(col)
+    for b in result.blocks:
+        ver = b.verification or {}
+        rows = ver.get("responses") or {}
+        if not rows:
+            t.add_row(b.label, "—", "", "", b.status if b.status != "done" else "", "",
+                      b.message[:60] if b.message else "")
+        for name, row in rows.items():
+            mean, sd, n = row.get("mean"), row.get("std"), row.get("n")
+            meas = "" if mean is None else (f"{mean:.4g}" + (f" ± {sd:.2g}" if sd == sd and
+                                                              sd is not None else "")
+                                            + f" ({n})")
+            rel = row.get("relative_error_percent")
+            ok = row.get("within_tolerance", row.get("within_expectation"))
+            check = {True: "ok", False: "BEYOND", None: "—"}[ok]
+            if ok is not None and not ver.get("enforced", True):
+                check += " (quick: not enforced)"
+            t.add_row(b.label, name, _g(row.get("target")), _g(row.get("spread")), meas,
+                      "" if rel is None else f"{rel:+.2f} %", check)
+    c = Table(title="Calibrated parameters", box=box.SIMPLE_HEAD, title_justify="left")
+    for col in ("parameter", "value", "block", "stage", "how"):
+        c.add_column(col)
+    for p, v in result.calibrated.items():
+        c.add_row(p, f"{v.value:.6g}", v.block, v.stage, v.method)
+    tables = [t, c]
+    for b in result.blocks:
+        for name, joint in b.joint.items():
+            j = Table(title=f"Joint fit {b.label}/{name} ("
+                      f"{'adopted' if joint['adopted'] else 'reported, not adopted'}): "
+                      + ", ".join(f"{k} = {v:.4g}" for k, v in joint["optimum"]["point"]
+                                  .items()), box=box.SIMPLE_HEAD, title_justify="left")
+            for col in ("response", "target", "sequential (predicted)", "joint (predicted)",
+                        "joint (measured)"):
+                j.add_column(col)
+            seq = (joint.get("sequential") or {}).get("responses", {})
+            for r, row in joint["optimum"]["responses"].items():
+                ver = joint.get("verification", {}).get(r, {})
+                j.add_row(r, _g(row["target"]), _pct(seq.get(r, {})), _pct(row),
+                          "" if ver.get("mean") is None else
+                          f"{ver['mean']:.4g} ({ver['relative_error_percent']:+.2f} %)")
+            tables.append(j)
+    return tables
+
+
+def _pct(row: dict) -> str:
+    if not row or row.get("predicted") is None:
+        return ""
+    rel = row.get("relative_error_percent")
+    return f"{row['predicted']:.4g}" + ("" if rel is None else f" ({rel:+.2f} %)")
+
+
+def _g(v) -> str:
+    return "" if v is None else f"{v:g}"
+
+
+def _executor(workers: int | None, threads: int | None, scheduler: str | None):
+    from plugdem.runner import DaskExecutor, LocalExecutor, SerialExecutor
+
+    if scheduler:
+        if workers is not None:
+            raise _fail("--workers and --scheduler exclude each other: a Dask cluster has "
+                        "its own workers")
+        try:
+            return DaskExecutor(scheduler, threads_per_task=threads)
+        except ValueError as exc:
+            raise _fail(str(exc)) from None
+    if workers == 0:
+        return SerialExecutor(threads=threads)
+    try:
+        return LocalExecutor(workers=workers, threads_per_worker=threads)
+    except ValueError as exc:
+        raise _fail(str(exc)) from None
+
+
+def calibrate(
+    plan_file: Annotated[Path | None, typer.Argument(metavar="PLAN.toml",
+                                                     help="Campaign plan (TOML).")] = None,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="Campaign folder "
+                                             "(store, runs, models, calibrated preset).")
+                   ] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", "-w", help="Worker processes on this machine (0: run in this process). "
+        "Default: one per CPU core.")] = None,
+    threads: Annotated[int | None, typer.Option(
+        "--threads", help="numba threads per worker (default: cores / workers).")] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Dask scheduler address, e.g. tcp://host:8786.")] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue the campaign in --out, "
+                                         "skipping finished runs.")] = False,
+    retry_failed: Annotated[bool, typer.Option(
+        "--retry-failed", help="With --resume: run failed runs again.")] = False,
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="Experiments' quick configuration (plus the plan's [calibration.quick]"
+        " settings): end-to-end checks, not a calibration.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
+    example: Annotated[str | None, typer.Option(
+        "--example", help="Run a plan shipped with plugdem (e.g. standin).")] = None,
+) -> None:
+    """Run a calibration campaign: plan → runs → fits → optimum → verification."""
+    from plugdem.calibration import Campaign, CampaignInputError, PlanError, load_plan
+    from plugdem.calibration.plan import example_plans
+
+    if (plan_file is None) == (example is None):
+        raise _fail("give a plan file or --example NAME (one of them)")
+    if example is not None:
+        shipped = example_plans()
+        if example not in shipped:
+            raise _fail(f"no example plan {example!r}; shipped: {', '.join(shipped)}")
+        plan_file = shipped[example]
+    if out is None:
+        raise _fail("--out DIR is required (the campaign folder)")
+    if retry_failed and not resume and not (out / "campaign.sqlite").exists():
+        retry_failed = False
+    try:
+        plan = load_plan(plan_file)
+    except PlanError as exc:
+        raise _fail(str(exc)) from None
+    console = _console(stderr=as_json)
+    executor = _executor(workers, threads, scheduler)
+    reporter = RichReporter(console)
+    try:
+        campaign = Campaign(plan, out, executor, quick=quick, resume=resume,
+                            retry_failed=retry_failed, reporter=reporter)
+        result = campaign.run()
+    except CampaignInputError as exc:
+        raise _fail(str(exc)) from None
+    finally:
+        reporter.close()
+        executor.close()
+    if as_json:
+        from plugdem.runner.store import dumps
+
+        typer.echo(json.dumps(json.loads(dumps(result.to_dict())), indent=2))
+    else:
+        for table in _summary_tables(result):
+            console.print(table)
+        console.print(("error: " if result.exit_code else "") + result.message
+                      if result.message else "")
+    if result.exit_code and as_json:
+        typer.echo(f"error: {result.message}", err=True)
+    raise typer.Exit(result.exit_code)
+
+
+def status_data(folder: Path) -> dict[str, Any]:
+    """What has run, what failed and what is left, per stage (``plugdem status``)."""
+    from plugdem.runner.store import RUN_STATUSES, STORE_NAME, Store
+
+    path = folder / STORE_NAME
+    if not path.is_file():
+        raise FileNotFoundError(f"{folder} has no campaign store ({STORE_NAME})")
+    with Store(path) as store:
+        meta = store.meta()
+        counts = store.counts()
+        stages = {(s["block"], s["stage"]): s for s in store.stages()}
+        failed = store.runs(status="failed")
+        calibrated = store.calibrated()
+    order: list[tuple[str, str, str]] = []
+    try:
+        import tomllib
+
+        from plugdem.calibration.plan import parse_plan
+
+        plan = parse_plan(tomllib.loads(meta.get("plan_text", "")),
+                          meta.get("plan_path", "plan"))
+        order = [(b.label, s.label, s.type) for b in plan.calibration for s in b.stages]
+    except Exception:  # noqa: BLE001 - the plan may no longer load: show what the store has
+        order = [(b, s, v["type"]) for (b, s), v in stages.items()]
+    for (b, s) in counts:
+        if (b, s) not in {(o[0], o[1]) for o in order}:
+            order.append((b, s, "?"))
+    blocks: dict[str, list[dict[str, Any]]] = {}
+    totals = dict.fromkeys(RUN_STATUSES, 0)
+    for b, s, t in order:
+        c = counts.get((b, s), dict.fromkeys(RUN_STATUSES, 0))
+        for k in RUN_STATUSES:
+            totals[k] += c[k]
+        row = stages.get((b, s))
+        blocks.setdefault(b, []).append({
+            "stage": s, "type": t, "status": row["status"] if row else "not started",
+            "runs": c, "message": row["message"] if row else None,
+            "finished_at": row["finished_at"] if row else None})
+    return {
+        "campaign": str(folder), "plan": meta.get("plan_name"), "state": meta.get("state"),
+        "message": meta.get("message"), "quick": meta.get("quick") == "true",
+        "updated_at": meta.get("updated_at"), "totals": totals,
+        "blocks": [{"name": b, "stages": v} for b, v in blocks.items()],
+        "failed_runs": [{"block": r.block, "stage": r.stage, "point": r.point, "key": r.key,
+                         "error": (r.error or "").splitlines()[0] if r.error else ""}
+                        for r in failed],
+        "calibrated": calibrated,
+    }
+
+
+def status(
+    folder: Annotated[Path, typer.Argument(metavar="DIR", help="Campaign folder.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+) -> None:
+    """What a campaign has run, what failed and what is left, per stage."""
+    try:
+        data = status_data(folder)
+    except (FileNotFoundError, ValueError) as exc:
+        raise _fail(str(exc)) from None
+    if as_json:
+        typer.echo(json.dumps(data, indent=2))
+        return
+    console = _console()
+    tot = data["totals"]
+    console.print(f"campaign {data['plan']!r} in {data['campaign']}: {data['state']}"
+                  f"{' (quick)' if data['quick'] else ''}; runs: {tot['done']} done, "
+                  f"{tot['failed']} failed, {tot['running']} running, {tot['pending']} pending")
+    if data["message"]:
+        console.print(data["message"])
+    t = Table(box=box.SIMPLE_HEAD)
+    for col in ("block", "stage", "type", "status", "done", "failed", "running",
+                "pending", "note"):
+        t.add_column(col)
+    for b in data["blocks"]:
+        for s in b["stages"]:
+            r = s["runs"]
+            t.add_row(b["name"], s["stage"], s["type"], s["status"], str(r["done"]),
+                      str(r["failed"]), str(r["running"]), str(r["pending"]),
+                      (s["message"] or "")[:50])
+    console.print(t)
+    if data["failed_runs"]:
+        f = Table(title="Failed runs", box=box.SIMPLE_HEAD, title_justify="left")
+        for col in ("block", "stage", "point", "key", "error"):
+            f.add_column(col)
+        for r in data["failed_runs"]:
+            f.add_row(r["block"], r["stage"], str(r["point"]), r["key"][:12], r["error"][:70])
+        console.print(f)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``calibrate`` and ``status`` to the ``plugdem`` command."""
+    app.command("calibrate")(calibrate)
+    app.command("status")(status)
+
+
+def main() -> None:  # `python -m plugdem.runner.cli …` until plugdem's CLI lists this module
+    app = typer.Typer(add_completion=False, no_args_is_help=True)
+    register(app)
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,186 @@
+"""Plan validation: good plans load; corrupt or contradictory ones say what is wrong."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from plugdem.calibration import PlanError, load_plan, parse_plan
+from plugdem.calibration.plan import example_plans
+
+from .conftest import BASE
+
+
+def problems(raw) -> str:
+    with pytest.raises(PlanError) as info:
+        parse_plan(raw)
+    return str(info.value)
+
+
+def test_shipped_standin_plan_loads_and_uses_every_stage():
+    plan = load_plan(example_plans()["standin"])
+    types = {s.type for b in plan.calibration for s in b.stages}
+    assert types == {"screening", "ascent", "rsm", "optimise", "verify", "joint", "check"}
+    assert plan.block("slide").use_calibrated == ["angle"]
+    assert plan.preset_location().endswith("presets/standin.toml")
+
+
+def test_minimal_plan_is_valid(plan_dict):
+    plan = parse_plan(plan_dict)
+    assert [s.label for s in plan.calibration[0].stages] == ["rsm", "optimise", "verify"]
+    assert plan.policy(plan.calibration[0], plan.calibration[0].stages[0]) == (0, None)
+
+
+def test_optimize_spelling_is_accepted(plan_dict):
+    plan_dict["calibration"][0]["stages"][1]["type"] = "optimize"
+    assert parse_plan(plan_dict).calibration[0].stages[1].type == "optimise"
+
+
+def test_factors_as_a_table(plan_dict):
+    plan_dict["calibration"][0]["factors"] = {"x.a": {"low": 0, "high": 1},
+                                              "x.b": {"low": 0, "high": 1},
+                                              "x.c": {"low": 0, "high": 1}}
+    assert [f.name for f in parse_plan(plan_dict).calibration[0].factors] == \
+        ["x.a", "x.b", "x.c"]
+
+
+def test_low_not_below_high(plan_dict):
+    plan_dict["calibration"][0]["factors"][0] = {"name": "x.a", "low": 2.0, "high": 1.0}
+    msg = problems(plan_dict)
+    assert "calibration[0] (angle).factors[0] (x.a)" in msg
+    assert "low (2) must be below high (1)" in msg
+
+
+def test_target_outside_physical_bounds(plan_dict):
+    plan_dict["calibration"][0]["response"]["target"] = 95.0  # y1 is in degrees
+    msg = problems(plan_dict)
+    assert "responses[0].target: 95 is outside the physical bounds [0, 90]" in msg
+
+
+def test_factor_range_outside_physical_bounds(plan_dict):
+    plan_dict["calibration"][0]["factors"][0] = {
+        "name": "x.restitution", "low": 0.2, "high": 1.3}
+    msg = problems(plan_dict)
+    assert "x.restitution" in msg and "[0.2, 1.3]" in msg and "[0, 1]" in msg
+
+
+def test_rsm_on_undefined_factor_and_missing_previous_stage(plan_dict):
+    stages = plan_dict["calibration"][0]["stages"]
+    stages[0] = {"type": "rsm", "factors": ["x.a", "x.b", "x.zz"]}
+    stages[2] = {"type": "verify", "from": "screen"}
+    msg = problems(plan_dict)
+    assert "stages[0] (rsm).factors: 'x.zz' is not a factor of this block" in msg
+    assert "stages[2] (verify).from: no earlier stage named 'screen'; earlier stages: " \
+        "rsm, optimise" in msg
+
+
+def test_design_that_does_not_fit_the_factor_count(plan_dict):
+    plan_dict["calibration"][0]["stages"][0] = {"type": "rsm", "design": "box_behnken",
+                                                "factors": ["x.a", "x.b"]}
+    assert "box_behnken needs 3 to 7 factors, this stage has 2" in problems(plan_dict)
+
+
+def test_unknown_keys_and_values_name_what_is_allowed(plan_dict):
+    plan_dict["calibration"][0]["stages"][0] = {"type": "rsm", "desing": "ccd"}
+    plan_dict["calibration"][0]["stages"].append({"type": "optimum"})
+    msg = problems(plan_dict)
+    assert "stages[0] (rsm).desing: unknown key (value 'ccd'); allowed keys:" in msg
+    assert "design" in msg
+    assert "stage type 'optimum' is not one of screening, ascent, rsm" in msg
+    plan_dict = copy.deepcopy(BASE)
+    plan_dict["calibration"][0]["stages"][0]["design"] = "bbd"
+    msg = problems(plan_dict)
+    assert "design: Input should be 'central_composite', 'box_behnken' or 'full_factorial' " \
+        "(got 'bbd')" in msg
+
+
+def test_contradictions_between_blocks(plan_dict):
+    block = plan_dict["calibration"][0]
+    block["fixed"] = {"x.a": 0.5}
+    block["use_calibrated"] = ["later"]
+    plan_dict["calibration"].append({**copy.deepcopy(block), "name": "later",
+                                     "use_calibrated": [], "fixed": {}})
+    plan_dict["calibration"][1]["stages"] = [{"type": "joint", "with": ["nope"],
+                                              "factors": ["x.a", "x.b"]}]
+    msg = problems(plan_dict)
+    assert "'x.a' is both a factor and in 'fixed' (0.5)" in msg
+    assert "use_calibrated: 'later' is not an earlier block; earlier blocks: (none)" in msg
+    assert "with: 'nope' is not an earlier block; earlier blocks: angle" in msg
+
+
+def test_unknown_experiment_and_response(plan_dict):
+    plan_dict["calibration"][0]["experiment"] = "reposee"
+    assert "experiment: unknown experiment 'reposee'; available:" in problems(plan_dict)
+    plan_dict = copy.deepcopy(BASE)
+    plan_dict["calibration"][0]["response"]["name"] = "y9"
+    assert "experiment 'standin' has no response 'y9'; it measures y1, y2" in \
+        problems(plan_dict)
+
+
+def test_ascent_needs_a_direction(plan_dict):
+    plan_dict["calibration"][0]["stages"] = [{"type": "ascent"}, {"type": "verify"}]
+    assert "an ascent needs a screening stage before it" in problems(plan_dict)
+
+
+def test_corrupt_toml(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("name = 'x'\n[[calibration]\nexperiment = 'standin'\n")
+    with pytest.raises(PlanError, match="not valid TOML"):
+        load_plan(path)
+    with pytest.raises(PlanError, match="no such plan file"):
+        load_plan(tmp_path / "missing.toml")
+
+
+finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(low=finite, high=finite)
+def test_factor_ranges_property(low, high):
+    raw = copy.deepcopy(BASE)
+    raw["calibration"][0]["factors"][0] = {"name": "x.a", "low": low, "high": high}
+    if low < high:
+        parse_plan(raw)
+    else:
+        msg = problems(raw)
+        assert "factors[0] (x.a)" in msg and f"low ({low:g})" in msg
+
+
+json_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-5, 5) | st.floats(allow_nan=True)
+    | st.text(max_size=6),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner,
+                                                                  max_size=3),
+    max_leaves=10)
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(path=st.sampled_from([("name",), ("calibration", 0, "stages", 0),
+                             ("calibration", 0, "factors", 1, "low"),
+                             ("calibration", 0, "response"), ("calibration", 0, "settings"),
+                             ("calibration", 0, "stages", 1, "limit"), ("seed",)]),
+       value=json_values)
+def test_any_corruption_gives_a_plan_error_or_a_valid_plan(path, value):
+    """Whatever is put anywhere, the validator answers with a PlanError naming the key
+    (or accepts the plan); it never fails with another exception."""
+    raw = copy.deepcopy(BASE)
+    node = raw
+    for p in path[:-1]:
+        node = node[p]
+    node[path[-1]] = value
+    try:
+        parse_plan(raw)
+    except PlanError as exc:
+        text = str(exc)
+        assert all(p.strip() for p in exc.problems)
+        named = [str(p) for p in path if isinstance(p, str)]
+        assert any(n in text for n in named) or "calibration[0]" in text
+
+
+def test_nan_target_is_rejected(plan_dict):
+    plan_dict["calibration"][0]["response"]["target"] = math.nan
+    assert "target must be finite" in problems(plan_dict)

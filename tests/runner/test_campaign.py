@@ -1,0 +1,128 @@
+"""The shipped stand-in campaign end to end through the CLI: every stage runs and the
+calibrated values hit the stand-in's analytic truth."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import typer
+from scipy.optimize import brentq, fsolve
+from typer.testing import CliRunner
+
+from plugdem.experiments.standin import StandIn
+from plugdem.presets import load_preset
+from plugdem.runner import Store
+from plugdem.runner.cli import register
+
+from .conftest import store_snapshot
+
+truth = StandIn.truth
+
+
+def cli():
+    app = typer.Typer()
+    register(app)
+    return app
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    out = tmp_path_factory.mktemp("standin") / "campaign"
+    res = CliRunner().invoke(cli(), ["calibrate", "--example", "standin", "--out", str(out),
+                                     "--workers", "0", "--json"])
+    assert res.exit_code == 0, res.output
+    return out, json.loads(res.stdout)
+
+
+def test_every_stage_ran(campaign):
+    out, summary = campaign
+    with Store.in_folder(out) as store:
+        stages = {(s["block"], s["stage"]): s for s in store.stages()}
+        assert {s["status"] for s in stages.values()} == {"done"}
+        assert {s["type"] for s in stages.values()} == {
+            "screening", "ascent", "rsm", "optimise", "verify", "joint", "check"}
+        screening = stages[("angle", "screening")]["result"]
+        assert screening["selected"] == ["x.a", "x.b"]  # |effects| 6 and 4 > 1 (c)
+        ascent = stages[("angle", "ascent")]["result"]
+        assert "passed its target" in ascent["stop"]
+        runs = store.runs()
+        assert all(r.status == "done" for r in runs)
+        assert (out / "models" / "angle" / "rsm" / "y1.json").is_file()
+    assert summary["exit_code"] == 0
+
+
+def test_calibrated_values_hit_the_analytic_truth(campaign):
+    out, summary = campaign
+    cal = {p: v["value"] for p, v in summary["calibrated"].items()}
+    a, b, c = cal["x.a"], cal["x.b"], cal["x.c"]
+    # block angle calibrated (a, b) with c held at its centre 0: y1 = 48 has a curve of
+    # solutions; the exact one nearest the calibrated point (same a) is
+    b_exact = brentq(lambda bb: truth(a, bb, 0.0)[0] - 48.0, 0.0, 1.48)
+    assert b == pytest.approx(b_exact, abs=0.02)
+    assert truth(a, b, 0.0)[0] == pytest.approx(48.0, abs=0.06)
+    # block slide calibrated c with a from block angle: unique root of y2 = 23.6
+    c_exact = 2 - np.sqrt(4 - 2 * (0.4 + 1.5 * a))
+    assert c == pytest.approx(c_exact, abs=0.02)
+    # the joint fit solves both targets at once over (a, c) with b as calibrated
+    with Store.in_folder(out) as store:
+        joint = store.stage("slide", "joint")["result"]
+    pa, pc = joint["optimum"]["point"]["x.a"], joint["optimum"]["point"]["x.c"]
+    ea, ec = fsolve(lambda v: [truth(v[0], b, v[1])[0] - 48.0,
+                               truth(v[0], b, v[1])[1] - 23.6], [pa, pc])
+    assert (pa, pc) == pytest.approx((ea, ec), abs=0.03)
+    # sequential calibration leaves y1 off by the coupling through c; the joint fit not
+    seq = joint["sequential"]["responses"]["angle.y1"]["relative_error_percent"]
+    assert abs(seq) > 0.5
+    assert abs(joint["optimum"]["responses"]["angle.y1"]["relative_error_percent"]) < 0.05
+    assert len(joint["tradeoff"]) == 2 + 3
+
+
+def test_calibrated_preset_and_provenance(campaign):
+    out, summary = campaign
+    preset = load_preset(out / "calibrated_preset.toml")
+    assert preset["x"]["a"] == summary["calibrated"]["x.a"]["value"]
+    prov = preset["calibration"]["parameters"]
+    assert prov["x.c"]["block"] == "slide" and prov["x.c"]["stage"] == "optimise"
+    assert prov["x.a"]["verification"]["y1"]["n"] == 3
+    with Store.in_folder(out) as store:
+        assert {r["param"] for r in store.calibrated()} == {"x.a", "x.b", "x.c"}
+
+
+def test_status_command(campaign):
+    out, _ = campaign
+    res = CliRunner().invoke(cli(), ["status", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["state"] == "done" and data["totals"]["done"] == 59
+    assert [s["stage"] for s in data["blocks"][0]["stages"]] == [
+        "screening", "ascent", "rsm", "optimise", "verify"]
+    human = CliRunner().invoke(cli(), ["status", str(out)])
+    assert "angle" in human.stdout and "59 done" in human.stdout
+    assert CliRunner().invoke(cli(), ["status", str(out / "nope")]).exit_code == 2
+
+
+def test_rerun_skips_every_finished_run(campaign):
+    out, _ = campaign
+    before = store_snapshot(out)
+    again = CliRunner().invoke(cli(), ["calibrate", "--example", "standin", "--out", str(out),
+                                       "--workers", "0"])
+    assert again.exit_code == 2 and "--resume" in again.stderr
+    res = CliRunner().invoke(cli(), ["calibrate", "--example", "standin", "--out", str(out),
+                                     "--workers", "0", "--resume", "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["executed_runs"] == 0
+    assert store_snapshot(out) == before
+
+
+def test_bad_input_exit_codes(tmp_path):
+    runner = CliRunner()
+    res = runner.invoke(cli(), ["calibrate", "--example", "nope", "--out", str(tmp_path)])
+    assert res.exit_code == 2 and "shipped: " in res.stderr and "standin" in res.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[[calibration]]\nexperiment = "standin"\nstages = []\n')
+    res = runner.invoke(cli(), ["calibrate", str(bad), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "stages" in res.stderr
+    res = runner.invoke(cli(), ["calibrate", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
