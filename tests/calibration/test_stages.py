@@ -126,3 +126,19 @@ def test_wrong_settings_or_parameter_are_input_errors(tmp_path):
     base["fixed"] = {"y.q": 1.0}
     with pytest.raises(CampaignInputError, match="parameter 'y.q'.*no table 'y'"):
         run(plan([base]), tmp_path)
+
+
+def test_tied_parameters_follow_their_factor(tmp_path):
+    p = plan([{
+        "name": "t", "experiment": "standin", "settings": {"noise": 0.0},
+        "response": {"name": "y1", "target": 46.0},
+        "factors": [{"name": "x.a", "low": 0.0, "high": 0.4, "also": {"x.c": 2.0}},
+                    {"name": "x.b", "low": 0.0, "high": 0.4}],
+        "stages": [{"type": "rsm", "alpha": "face", "centre_points": 2},
+                   {"type": "optimise"}, {"type": "verify", "replicates": 1}]}])
+    result = run(p, tmp_path)
+    assert result.exit_code == 0, result.message
+    with Store.in_folder(tmp_path / "out") as store:
+        assert all(r.params["x.c"] == 2 * r.params["x.a"] for r in store.runs())
+    assert result.calibrated["x.c"].value == 2 * result.calibrated["x.a"].value
+    assert result.calibrated["x.c"].method == "tied to x.a (× 2)"

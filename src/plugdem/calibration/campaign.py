@@ -134,7 +134,8 @@ class _Context:
         self._failures: dict[str, list[RunRecord]] = {}
 
     def params(self, hold: dict[str, float], values: dict[str, float]) -> dict[str, float]:
-        return {k: float(v) for k, v in {**self.base, **hold, **values}.items()}
+        merged = self.block.tie({**self.base, **hold, **values})
+        return {k: float(v) for k, v in merged.items()}
 
     def seed(self, *labels: object) -> int:
         return derive_seed(self.plan.seed, self.block.label, *labels)
@@ -259,7 +260,8 @@ class Campaign:
                 raise CampaignInputError(f"{where}.{table}: experiment {block.experiment!r} "
                                          f"rejects its settings: {exc}") from None
             names = {**self.plan.fixed, **block.fixed,
-                     **{f.name: f.low for f in block.factors}}
+                     **{f.name: f.low for f in block.factors},
+                     **{p: 1.0 for f in block.factors for p in f.also}}
             for s in block.stages:
                 for n in getattr(s, "factors", None) or []:
                     names.setdefault(n, 0.0)
@@ -411,6 +413,12 @@ class Campaign:
                                      "held at the centre of its range (not an active factor)")
         for p, v in point.items():
             out[p] = CalibratedValue(p, float(v), block.label, point_stage, method)
+        values = block.tie({p: c.value for p, c in out.items()})
+        for f in block.factors:
+            for p in f.also:
+                if f.name in out:
+                    out[p] = CalibratedValue(p, values[p], block.label, out[f.name].stage,
+                                             f"tied to {f.name} (× {f.also[p]:g})")
         return out
 
     def _save_models(self, block: str, stage: str, models: dict) -> dict[str, str]:

@@ -121,6 +121,11 @@ def check_plan(plan: Plan) -> list[str]:
             if n in plan.fixed:
                 problems.append(f"{where}: {n!r} is a factor but the plan's [fixed] sets it "
                                 f"to {plan.fixed[n]:g}; remove one of them")
+        tied = [(f.name, p) for f in block.factors for p in f.also]
+        for src, p in tied:
+            if p in fnames or p in block.fixed or p in plan.fixed:
+                problems.append(f"{where}.factors ({src}).also: {p!r} is set from {src} but "
+                                "is also a factor or fixed; a parameter has one source")
         for n, v in {**plan.fixed, **block.fixed}.items():
             if not math.isfinite(v):
                 problems.append(f"{where}.fixed.{n}: must be a finite number, got {v}")

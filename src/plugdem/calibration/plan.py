@@ -94,6 +94,16 @@ class FactorSpec(_Model):
     units: str = ""
     log: bool = False
     bounds: tuple[float, float] | None = None
+    also: dict[str, float] = Field(default_factory=dict, description=(
+        "other parameter paths set from this factor: path = multiplier (a list means "
+        "multiplier 1), e.g. a bond's shear stress tied to its normal stress"))
+
+    @field_validator("also", mode="before")
+    @classmethod
+    def _also(cls, v: Any) -> Any:
+        if isinstance(v, list | tuple):
+            return dict.fromkeys(v, 1.0)
+        return v
 
     @field_validator("name")
     @classmethod
@@ -416,6 +426,15 @@ class CalibrationBlock(_Model):
             if f.name == name:
                 return f
         raise KeyError(name)
+
+    def tie(self, params: dict[str, float]) -> dict[str, float]:
+        """``params`` with every factor's ``also`` parameters set from the factor."""
+        out = dict(params)
+        for f in self.factors:
+            if f.also and f.name in out:
+                for path, mult in f.also.items():
+                    out[path] = float(mult) * float(out[f.name])
+        return out
 
     def response_spec(self, name: str) -> ResponseSpec:
         for r in self.responses:

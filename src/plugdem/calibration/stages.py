@@ -659,8 +659,8 @@ def run_joint(stage: JointStage, ctx: StageContext) -> StageOutput:
     pts = _points(design)
     planned, cfgs = [], []
     for p in pts:
-        for cfg, base, _ in groups:
-            planned.append({**base, **p})
+        for cfg, base, labels in groups:
+            planned.append(ctx.plan.block(labels[0]).tie({**base, **p}))
             cfgs.append(cfg)
     flat = ctx.run(stage, planned, configs=cfgs, point_of=lambda i: i // len(groups))
     by_group = [flat[g::len(groups)] for g in range(len(groups))]
@@ -727,8 +727,8 @@ def run_joint(stage: JointStage, ctx: StageContext) -> StageOutput:
     if stage.replicates:
         vplanned, vcfgs = [], []
         for _ in range(stage.replicates):
-            for cfg, base, _ in groups:
-                vplanned.append({**base, **point})
+            for cfg, base, labels in groups:
+                vplanned.append(ctx.plan.block(labels[0]).tie({**base, **point}))
                 vcfgs.append(cfg)
         vflat = ctx.run(stage, vplanned, configs=vcfgs, start_index=len(flat),
                         point_of=lambda i: design.n_runs + i // len(groups))
