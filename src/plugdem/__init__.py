@@ -9,6 +9,11 @@ from importlib.metadata import PackageNotFoundError, version
 # numba's TBB layer (picked up from a system libtbb) was measured to spin and hang at
 # interpreter exit on this class of machine; prefer OpenMP, then numba's own workqueue.
 os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
+# OpenMP threads that spin while waiting were measured 100x slower per step when the
+# cores are shared with other busy processes (each parallel region waits for a time
+# slice); sleeping waiters cost a few microseconds per region on an idle machine.
+# Set OMP_WAIT_POLICY=ACTIVE for peak speed on a dedicated machine.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 import numba  # noqa: E402
 
 if "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ or os.environ[

@@ -22,6 +22,9 @@ app = typer.Typer(
 _COMMAND_MODULES = [
     "plugdem.engine.cli",
     "plugdem.doe.cli",
+    "plugdem.experiments.cli",
+    "plugdem.runner.cli",
+    "plugdem.report.cli",
 ]
 
 

@@ -77,3 +77,16 @@ def min_runs(k: int) -> int:
     reported as a warning.
     """
     return k + 3
+
+
+def single_thread_blas():
+    """A context in which BLAS runs on one thread.
+
+    The matrices here are small (tens to hundreds of runs); OpenBLAS's threads cost more
+    than they save on them and, on a loaded machine, spin against each other: one GP
+    log-likelihood evaluation over 36 runs was measured at 32 ms with 2 BLAS threads and
+    2.9 ms with one (2-core machine under load).
+    """
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")

@@ -113,7 +113,9 @@ class CampaignResult:
             "calibrated": {p: {"value": c.value, "block": c.block, "stage": c.stage,
                                "method": c.method} for p, c in self.calibrated.items()},
             "blocks": [{"name": b.label, "experiment": b.experiment, "status": b.status,
-                        "passed": b.passed, "verification": b.verification,
+                        "passed": b.passed,
+                        "verification": ({k: v for k, v in b.verification.items()
+                                          if k != "runs"} if b.verification else None),
                         "joint": b.joint, "message": b.message,
                         "calibrated": {p: c.value for p, c in b.calibrated.items()}}
                        for b in self.blocks],

@@ -406,9 +406,9 @@ def run_ascent(stage: AscentStage, ctx: StageContext) -> StageOutput:
         new_factors.append(doe.Factor(name=f.name, low=lo, high=hi, units=f.units, log=f.log))
     region = Region(new_factors, hold)
     if stage.choose == "crossing" and crossing is not None:
-        point_coded, method = centre, "ascent: interpolated crossing of the target"
+        point_coded, method = centre, "interpolated crossing of the target on the path"
     else:
-        point_coded, method = coded[best], f"ascent: best path point (step {best})"
+        point_coded, method = coded[best], f"best path point (step {best})"
     point = {f.name: float(f.to_actual(v)) for f, v in zip(factors, point_coded, strict=True)}
     path = [{"step": int(k), "coded": coded[k].tolist(), "actual": actual[k].tolist(),
              "status": records[k].status if k < len(records) else "not run",
@@ -529,7 +529,7 @@ def run_optimise(stage: OptimiseStage, ctx: StageContext) -> StageOutput:
     result = {**res.to_dict(), "point": point, "warnings": warnings,
               "region": src.region.to_dict() if src.region else None}
     return StageOutput("optimise", result, region=src.region, point=point,
-                       method=f"optimise: desirability {best.desirability:.3f} on the "
+                       method=f"desirability {best.desirability:.3f} on the "
                               f"{src.result['design']['kind']} model")
 
 
@@ -746,5 +746,5 @@ def run_joint(stage: JointStage, ctx: StageContext) -> StageOutput:
         "adopted": stage.adopt, "runs": _runs_json(flat),
     }
     return StageOutput("joint", result, point=point, models=models,
-                       method=f"joint: desirability {joint.best.desirability:.3f} over "
+                       method=f"joint desirability {joint.best.desirability:.3f} over "
                               f"{', '.join(names)}", adopt=stage.adopt)

@@ -103,8 +103,7 @@ def _summary_tables(result) -> list[Table]:
         ver = b.verification or {}
         rows = ver.get("responses") or {}
         if not rows:
-            t.add_row(b.label, "—", "", "", b.status if b.status != "done" else "", "",
-                      b.message[:60] if b.message else "")
+            t.add_row(b.label, "—", "", "", b.status if b.status != "done" else "", "", "")
         for name, row in rows.items():
             mean, sd, n = row.get("mean"), row.get("std"), row.get("n")
             meas = "" if mean is None else (f"{mean:.4g}" + (f" ± {sd:.2g}" if sd == sd and
@@ -120,9 +119,9 @@ def _summary_tables(result) -> list[Table]:
     c = Table(title="Calibrated parameters", box=box.SIMPLE_HEAD, title_justify="left")
     for col in ("parameter", "value", "block", "stage", "how"):
         c.add_column(col)
-    for p, v in result.calibrated.items():
+    for p, v in sorted(result.calibrated.items()):
         c.add_row(p, f"{v.value:.6g}", v.block, v.stage, v.method)
-    tables = [t, c]
+    tables = [t, c] if result.calibrated else [t]
     for b in result.blocks:
         for name, joint in b.joint.items():
             j = Table(title=f"Joint fit {b.label}/{name} ("

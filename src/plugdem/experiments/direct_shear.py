@@ -1,0 +1,527 @@
+r"""Direct shear: a bonded substrate specimen in a split cylindrical box.
+
+The study's test (spec/PAPER.md §1–3): a strain-controlled direct shear apparatus
+(STSJ-5A, specimen 61.8 mm diameter × 20 mm), normal stresses 50/100/150/200 kPa, the
+upper box moved at 1 mm/s to 4 mm; measured peak shear stresses 35.14/54.53/76.55/
+101.64 kPa, Mohr–Coulomb φ = 23.89°, c = 11.59 kPa (Table 3). In the study's simulation
+the substrate is bonded (Hertz-Mindlin with Bonding) and a loading plate applies σ_n.
+
+Set-up
+------
+1. **Specimen** (cached, one for every normal stress): the two rings of
+   :func:`plugdem.geometry.primitives.split_shear_box` (steel meshes; the upper ring
+   extended upwards to hold the loose fill) filled with the preset's substrate sizes
+   (× ``particle_scale``) by :func:`plugdem.build.fill.fill`: random insertion in the
+   inscribed cylinder, settling with preparation damping, strike-off at the specimen
+   height. The specimen depends only on the box geometry (``diameter_mm``,
+   ``height_mm``, ``gap_mm``, ``n_segments``), the size distribution and
+   ``particle_scale``, the materials, the substrate contact-radius scale, the *preset's*
+   substrate–substrate and substrate–steel interactions used while settling (not the
+   run's), the settling criterion (``settle_time_s``, ``settle_ke_ratio``,
+   ``solid_fraction_guess``) and the seed.
+2. **Per normal stress** σ_n: load the specimen, apply the run's interactions and bond
+   spec, put a steel disk (the loading plate) on top and hold N = σ_n A (A = π D²/4)
+   with :class:`plugdem.engine.motion.Servo` for ``consolidation_s``; bond (with
+   ``bonded=True``) every substrate pair whose contact spheres overlap — at the
+   consolidated state (``bond_stage="consolidated"``, default: the moist specimen is
+   cohesive as loaded) or before loading (``"filled"``); then move the upper ring along
+   +x at ``shear_speed_mm_s`` to ``shear_displacement_mm`` (linear speed ramps of 1 % of
+   the travel time). The loading plate travels with the upper ring (it sits inside it,
+   as the cap of the apparatus does) while the servo keeps σ_n.
+
+Measurement
+-----------
+* Shear force F = −(F_ring,x + F_plate,x): the force the particles exert on the moving
+  upper assembly (ring and loading plate) against the shear direction. The force on the
+  fixed lower ring (+F_lower,x) is recorded as a check (equal in quasi-static shear).
+* τ = F / A and σ = N / A with the nominal area A = π D²/4 (``area_correction=False``,
+  as the apparatus is read), or with the overlap area of two discs of radius R offset
+  by δ, A(δ) = 2R² acos(δ/2R) − (δ/2) sqrt(4R² − δ²) (``area_correction=True``).
+* Peak shear stress: the maximum over 0 … ``shear_displacement_mm`` of τ smoothed by a
+  centred moving average over ``smoothing_mm`` of displacement (DEM wall forces are
+  noisy); with no peak this is the stress at the end of travel, as the standard reads it.
+* Mohr–Coulomb line τ = c + σ tan φ through the peaks by least squares
+  (:func:`plugdem.experiments.mohr_coulomb.fit_mohr_coulomb`): φ, c, R².
+* Quasi-static check: the inertial number I = γ̇ d̄ sqrt(ρ_p / σ_n) with γ̇ = v / (10 d̄)
+  (a shear band of ten mean diameters), which must stay ≪ 1e-2 (GDR MiDi 2004,
+  doi:10.1140/epje/i2003-10153-0); ``info["inertial_number_max"]``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import time
+import warnings
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from plugdem.build.cache import cache_root, cached
+from plugdem.build.fill import fill
+from plugdem.build.regions import CylinderRegion
+from plugdem.engine.motion import Servo, Translate, trapezoid
+from plugdem.engine.simulation import Simulation
+from plugdem.experiments.base import Experiment, Response, Result, register
+from plugdem.experiments.mohr_coulomb import fit_mohr_coulomb, table3_measured
+from plugdem.experiments.slide import (
+    _scaled_psd,
+    apply_run_parameters,
+    bond_by_contact_radius,
+    reloaded,
+    run_preset,
+)
+from plugdem.materials import effective_youngs_modulus
+from plugdem.presets import contact_radius_scale, interactions_from, simulation_from
+
+SUBSTRATE, STEEL = "substrate", "steel"
+STUDY_NORMAL_STRESSES_KPA = (50.0, 100.0, 150.0, 200.0)
+
+#: ``quick``: a smaller box of coarser particles sheared faster (tests, demos);
+#: ``standard``: the study's apparatus and rate
+QUICK = {"diameter_mm": 32.0, "height_mm": 16.0, "n_segments": 32, "particle_scale": 2.0,
+         "shear_speed_mm_s": 20.0, "consolidation_s": 0.04, "settle_time_s": 0.3}
+STANDARD = {"diameter_mm": 61.8, "height_mm": 20.0, "n_segments": 48, "particle_scale": 1.0,
+            "shear_speed_mm_s": 1.0, "consolidation_s": 0.2, "settle_time_s": 1.0}
+
+
+class DirectShearSettings(BaseModel):
+    """Validated settings of :class:`DirectShear` (mm, kPa, s)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    diameter_mm: float = Field(gt=0, le=500)
+    height_mm: float = Field(gt=0, le=200)
+    gap_mm: float = Field(default=0.5, gt=0)
+    n_segments: int = Field(ge=12, le=256)
+    particle_scale: float = Field(ge=1.0, le=10.0)
+    normal_stresses_kpa: tuple[float, ...] = STUDY_NORMAL_STRESSES_KPA
+    shear_speed_mm_s: float = Field(gt=0, le=1000)
+    shear_displacement_mm: float = Field(default=4.0, gt=0)
+    bonded: bool = True
+    bond_stage: Literal["consolidated", "filled"] = "consolidated"
+    area_correction: bool = False
+    consolidation_s: float = Field(gt=0)
+    servo_gain_factor: float = Field(default=0.05, gt=0, le=0.5)
+    servo_max_speed_mm_s: float = Field(default=50.0, gt=0)
+    smoothing_mm: float = Field(default=0.2, ge=0)
+    probe_every_steps: int = Field(default=50, ge=1)
+    settle_time_s: float = Field(gt=0)
+    settle_ke_ratio: float = Field(default=1e-5, gt=0)
+    solid_fraction_guess: float = Field(default=0.6, gt=0.2, lt=0.74)
+
+    @field_validator("normal_stresses_kpa")
+    @classmethod
+    def _stresses(cls, v):
+        if len(v) < 2:
+            raise ValueError(f"give at least two normal stresses for a Mohr–Coulomb fit, got "
+                             f"{list(v)}")
+        if any(not (s > 0 and math.isfinite(s)) for s in v):
+            raise ValueError(f"normal stresses must be positive kPa, got {list(v)}")
+        if len(set(v)) != len(v):
+            raise ValueError(f"normal stresses must be distinct, got {list(v)}")
+        return tuple(float(s) for s in v)
+
+
+def overlap_area_m2(radius_m: float, offset_m) -> np.ndarray:
+    """Area common to two discs of radius R whose centres are δ apart (m²):
+    A = 2R² acos(δ/2R) − (δ/2) sqrt(4R² − δ²)."""
+    d = np.clip(np.abs(np.asarray(offset_m, float)), 0.0, 2 * radius_m)
+    return 2 * radius_m**2 * np.arccos(d / (2 * radius_m)) - 0.5 * d * np.sqrt(
+        4 * radius_m**2 - d**2)
+
+
+def moving_average(y, window: int) -> np.ndarray:
+    """Centred moving average over ``window`` samples (shorter at the ends)."""
+    y = np.asarray(y, float)
+    if window <= 1 or y.size == 0:
+        return y.copy()
+    h = window // 2
+    c = np.concatenate([[0.0], np.cumsum(y)])
+    i = np.arange(y.size)
+    lo, hi = np.maximum(i - h, 0), np.minimum(i + h + 1, y.size)
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+class LoadingPlate(Servo):
+    """The servo-controlled loading plate carried along by the upper ring: the servo's
+    velocity along its direction plus the ring's trapezoidal velocity profile."""
+
+    def __init__(self, *, carriage: Translate | None = None, **kw):
+        super().__init__(**kw)
+        self.carriage = carriage
+
+    def apply(self, wall, sim) -> None:
+        super().apply(wall, sim)
+        c = self.carriage
+        if c is not None:
+            f = trapezoid(self._mid_time(sim), c.start, c.stop, c.ramp)
+            wall.velocity = wall.velocity + f * c.velocity
+
+
+def _key(s: float) -> str:
+    return f"{s:g}"
+
+
+@register("direct_shear")
+class DirectShear(Experiment):
+    """Direct shear test with Mohr–Coulomb fit (see the module docstring).
+
+    Args (besides the base class's ``preset``, ``quick``, ``out_dir``, ``vtk``, ``plots``,
+    ``progress``): every field of :class:`DirectShearSettings`; those left ``None``
+    take the ``quick`` or ``standard`` value (``QUICK``, ``STANDARD``). ``use_cache``
+    reuses the filled specimen; ``threads`` sets numba threads (results do not depend
+    on it).
+
+    Example:
+        >>> from plugdem.experiments.direct_shear import DirectShear
+        >>> r = DirectShear(quick=True).run()                # doctest: +SKIP
+        >>> r["friction_angle_deg"], r["cohesion_kpa"]       # doctest: +SKIP
+    """
+
+    responses = {"friction_angle_deg": "deg", "cohesion_kpa": "kPa", "mohr_coulomb_r2": "1",
+                 **{f"peak_shear_stress_kpa_{_key(s)}": "kPa"
+                    for s in STUDY_NORMAL_STRESSES_KPA}}
+
+    def __init__(self, *, diameter_mm: float | None = None, height_mm: float | None = None,
+                 gap_mm: float = 0.5, n_segments: int | None = None,
+                 particle_scale: float | None = None,
+                 normal_stresses_kpa=STUDY_NORMAL_STRESSES_KPA,
+                 shear_speed_mm_s: float | None = None, shear_displacement_mm: float = 4.0,
+                 bonded: bool = True, bond_stage: str = "consolidated",
+                 area_correction: bool = False, consolidation_s: float | None = None,
+                 servo_gain_factor: float = 0.05, servo_max_speed_mm_s: float = 50.0,
+                 smoothing_mm: float = 0.2, probe_every_steps: int = 50,
+                 settle_time_s: float | None = None, settle_ke_ratio: float = 1e-5,
+                 solid_fraction_guess: float = 0.6, use_cache: bool = True,
+                 threads: int | None = None, **kw):
+        super().__init__(**kw)
+        given = {"diameter_mm": diameter_mm, "height_mm": height_mm, "n_segments": n_segments,
+                 "particle_scale": particle_scale, "shear_speed_mm_s": shear_speed_mm_s,
+                 "consolidation_s": consolidation_s, "settle_time_s": settle_time_s}
+        defaults = QUICK if self.quick else STANDARD
+        resolved = {k: (defaults[k] if v is None else v) for k, v in given.items()}
+        if isinstance(normal_stresses_kpa, int | float):
+            normal_stresses_kpa = (normal_stresses_kpa,)
+        cfg = DirectShearSettings(
+            gap_mm=gap_mm, normal_stresses_kpa=tuple(normal_stresses_kpa),
+            shear_displacement_mm=shear_displacement_mm, bonded=bonded, bond_stage=bond_stage,
+            area_correction=area_correction, servo_gain_factor=servo_gain_factor,
+            servo_max_speed_mm_s=servo_max_speed_mm_s, smoothing_mm=smoothing_mm,
+            probe_every_steps=probe_every_steps, settle_ke_ratio=settle_ke_ratio,
+            solid_fraction_guess=solid_fraction_guess, **resolved)
+        if cfg.gap_mm >= cfg.height_mm / 2:
+            raise ValueError(f"gap_mm={cfg.gap_mm} must be below half the specimen height "
+                             f"({cfg.height_mm / 2} mm)")
+        if cfg.shear_displacement_mm >= cfg.diameter_mm / 2:
+            raise ValueError(f"shear_displacement_mm={cfg.shear_displacement_mm} must be below "
+                             f"the box radius ({cfg.diameter_mm / 2} mm)")
+        for k, v in cfg.model_dump().items():
+            setattr(self, k, v)
+        self._cfg = cfg
+        # this configuration's responses: one peak per normal stress
+        self.responses = {"friction_angle_deg": "deg", "cohesion_kpa": "kPa",
+                          "mohr_coulomb_r2": "1",
+                          **{f"peak_shear_stress_kpa_{_key(s)}": "kPa"
+                             for s in cfg.normal_stresses_kpa}}
+        self._use_cache = bool(use_cache)
+        if threads is not None and (isinstance(threads, bool) or int(threads) < 1):
+            raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
+        self._threads = threads
+        if (self.vtk or self.plots) and not self.out_dir:
+            raise ValueError("vtk=True and plots=True write files: give out_dir as well")
+
+    # ---------------------------------------------------------------- specimen
+    def _geometry(self) -> dict[str, float]:
+        c = self._cfg
+        return {"R": 0.5e-3 * c.diameter_mm, "H": 1e-3 * c.height_mm, "gap": 1e-3 * c.gap_mm,
+                "R_in": 0.5e-3 * c.diameter_mm * math.cos(math.pi / c.n_segments)}
+
+    def specimen_settings(self, base: dict, pre: dict) -> dict:
+        """What the filled specimen depends on (the specimen-cache key)."""
+        c = self._cfg
+        return {
+            "box_mm": [c.diameter_mm, c.height_mm, c.gap_mm], "n_segments": c.n_segments,
+            "particle_scale": c.particle_scale, "substrate_psd": pre["substrate_psd"],
+            "materials": {k: pre["materials"][k] for k in (SUBSTRATE, STEEL)},
+            "contact_radius_scale": contact_radius_scale(pre, SUBSTRATE),
+            "preparation_interactions": {k: base["interactions"][k] for k in
+                                         ("substrate-substrate", "substrate-steel")},
+            "settle_time_s": c.settle_time_s, "settle_ke_ratio": c.settle_ke_ratio,
+            "solid_fraction_guess": c.solid_fraction_guess,
+            "shear_displacement_mm": c.shear_displacement_mm,
+        }
+
+    def _build(self, base: dict, pre: dict, seed: int) -> tuple[Simulation, dict]:
+        from plugdem.geometry.primitives import split_shear_box
+
+        c, g = self._cfg, self._geometry()
+        prep = copy.deepcopy(base)
+        prep["materials"] = pre["materials"]
+        prep["substrate_psd"] = pre["substrate_psd"]
+        psd = _scaled_psd(prep, c.particle_scale)
+        solid = math.pi * g["R_in"] ** 2 * g["H"] * c.solid_fraction_guess * 1.1
+        h_ins = solid / (0.28 * math.pi * g["R_in"] ** 2)
+        ext = max(h_ins - g["H"], 0.0) + psd.d_max_m
+        box = split_shear_box(2 * g["R"], g["H"], g["gap"], c.n_segments, upper_extension=ext)
+        top = g["H"] + ext
+        travel = 1e-3 * c.shear_displacement_mm
+        lo = (-g["R"] - 0.01, -g["R"] - 0.01, -0.01)
+        hi = (g["R"] + travel + 0.01, g["R"] + 0.01, top + 0.01)
+        sim = simulation_from(prep, domain=(lo, hi), threads=self._threads)
+        sim.add_mesh(box.lower, material=STEEL, name="lower_ring")
+        sim.add_mesh(box.upper, material=STEEL, name="upper_ring")
+        region = CylinderRegion((0.0, 0.0), g["R_in"] - 1e-5, 0.0, h_ins)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a few spheres not fitting is harmless here
+            rep = fill(sim, region, psd, material=SUBSTRATE, rng=np.random.default_rng(seed),
+                       solid_volume_m3=solid, strike_off_z=g["H"],
+                       contact_radius_scale=contact_radius_scale(pre, SUBSTRATE),
+                       ke_ratio=c.settle_ke_ratio, max_settle_time_s=c.settle_time_s,
+                       progress=self.progress)
+        return sim, {"fill": rep.as_dict(), "upper_extension_m": ext,
+                     "shear_plane_z_m": box.shear_plane_z}
+
+    # ---------------------------------------------------------------- servo
+    def _servo_gain(self, sim: Simulation, pre: dict, sigma_pa: float, every: int) -> dict:
+        """Gain (m/(s·N)) = factor / (k Δt_update) with k a Hertz estimate of the
+        specimen's normal stiffness: columns of A/d̄² contacts, H/d̄ in series, each
+        k_c = 1.5 F_c/δ_c at F_c = σ d̄² (Servo's stability guidance)."""
+        g = self._geometry()
+        p = sim.particles
+        r = p.radii[p.materials == SUBSTRATE]
+        d = float(np.mean(2 * r))
+        mats = {m.name: m for m in sim.materials}
+        e_star = effective_youngs_modulus(mats[SUBSTRATE], mats[SUBSTRATE])
+        r_star = d / 4
+        f_c = sigma_pa * d * d
+        delta = (f_c / (4 / 3 * e_star * math.sqrt(r_star))) ** (2 / 3)
+        k_c = 1.5 * f_c / delta
+        area = math.pi * g["R"] ** 2
+        k = area / d**2 * k_c * d / g["H"]
+        gain = self._cfg.servo_gain_factor / (k * every * sim.dt)
+        return {"gain_m_per_s_N": gain, "stiffness_estimate_N_m": k,
+                "hertz_overlap_estimate_m": delta}
+
+    # ---------------------------------------------------------------- one normal stress
+    def _shear_one(self, base, pre, seed, sigma_kpa) -> dict[str, Any]:
+        from plugdem.geometry.primitives import platen
+
+        c, g = self._cfg, self._geometry()
+        t0 = time.perf_counter()
+        sim, build_info, hit = cached("direct-shear", self.specimen_settings(base, pre), seed,
+                                      lambda: self._build(base, pre, seed),
+                                      use_cache=self._use_cache)
+        build_s = time.perf_counter() - t0
+        sim = reloaded(sim, hit, str(cache_root()))
+        sim.threads = self._threads
+        apply_run_parameters(sim, pre)
+        n_bonds = 0
+        if c.bonded and c.bond_stage == "filled":
+            n_bonds = bond_by_contact_radius(sim)
+
+        p = sim.particles
+        sub = p.materials == SUBSTRATE
+        r = p.radii[sub]
+        d_mean, d_min = float(np.mean(2 * r)), float(2 * r.min())
+        z_top = float(np.max(p.positions[sub, 2] + r))
+        plate_r = g["R_in"] - 0.25 * d_min
+        sim.add_mesh(platen([0.0, 0.0, z_top + 0.2 * d_min], [0, 0, -1], radius=plate_r,
+                            n_segments=c.n_segments), material=STEEL, name="plate")
+        area = math.pi * g["R"] ** 2
+        sigma = sigma_kpa * 1e3
+        every = 10
+        servo_info = self._servo_gain(sim, pre, sigma, every)
+        vtk = None
+        if self.vtk:
+            from plugdem.io.vtk import VTKSeries
+
+            vtk = VTKSeries(os.path.join(self.out_dir, f"vtk_direct_shear_{_key(sigma_kpa)}"),
+                            "direct_shear")
+
+        def plate_motion(carriage=None):
+            return LoadingPlate(direction=[0, 0, -1], stress=sigma, area=area,
+                                gain=servo_info["gain_m_per_s_N"],
+                                max_speed=c.servo_max_speed_mm_s * 1e-3, every=every,
+                                carriage=carriage)
+
+        servo = plate_motion()
+        sim.set_motion("plate", servo)
+        sim.run(duration=c.consolidation_s, vtk=vtk, progress=self.progress)
+        consolidation = servo.tracking_error(since=sim.time - 0.25 * c.consolidation_s)
+        plate = sim.walls["plate"]
+        h_cons = float(plate.center[2])
+        if c.bonded and c.bond_stage == "consolidated":
+            n_bonds = bond_by_contact_radius(sim)
+        shear_plane = g["H"] / 2
+        d_max = float(2 * r.max())
+        if h_cons < shear_plane + d_max:
+            raise RuntimeError(
+                f"direct_shear: the consolidated specimen is {h_cons * 1e3:.2f} mm high, less "
+                f"than one largest particle ({d_max * 1e3:.2f} mm) above the shear plane "
+                f"({shear_plane * 1e3:.2f} mm); use a taller box or a lower normal stress")
+
+        # shear
+        v = c.shear_speed_mm_s * 1e-3
+        travel = c.shear_displacement_mm * 1e-3
+        t_start = sim.time
+        ramp = 0.01 * travel / v
+        ring_motion = Translate([v, 0, 0], start=t_start, ramp=ramp, distance=travel, every=every)
+        sim.set_motion("upper_ring", ring_motion)
+        servo = plate_motion(carriage=ring_motion)
+        sim.set_motion("plate", servo)
+        ring, lower = sim.walls["upper_ring"], sim.walls["lower_ring"]
+        x_ring0 = float(ring.center[0])
+        rec: dict[str, list] = {k: [] for k in ("time_s", "displacement_m", "ring_fx_n",
+                                                "plate_fx_n", "lower_fx_n", "normal_n",
+                                                "plate_z_m")}
+
+        def probe(s: Simulation) -> None:
+            rec["time_s"].append(s.time - t_start)
+            rec["displacement_m"].append(float(ring.center[0]) - x_ring0)
+            rec["ring_fx_n"].append(float(ring.force[0]))
+            rec["plate_fx_n"].append(float(plate.force[0]))
+            rec["lower_fx_n"].append(float(lower.force[0]))
+            rec["normal_n"].append(float(plate.force[2]))
+            rec["plate_z_m"].append(float(plate.center[2]))
+
+        probe(sim)
+        t_wall = time.perf_counter()
+        sim.run(duration=ring_motion.stop - t_start, callback=probe, every=c.probe_every_steps,
+                vtk=vtk, progress=self.progress)
+        shear_wall_s = time.perf_counter() - t_wall
+        cv = {k: np.asarray(val, float) for k, val in rec.items()}
+        disp = cv["displacement_m"]
+        a = overlap_area_m2(g["R"], disp) if c.area_correction else np.full(disp.shape, area)
+        tau = -(cv["ring_fx_n"] + cv["plate_fx_n"]) / a
+        sig = cv["normal_n"] / a
+        step_disp = v * sim.dt * c.probe_every_steps
+        window = max(1, int(round(1e-3 * c.smoothing_mm / step_disp))) if c.smoothing_mm else 1
+        tau_s = moving_average(tau, window)
+        inside = disp <= travel * (1 + 1e-9)
+        k_peak = int(np.argmax(np.where(inside, tau_s, -np.inf)))
+        rho = next(m.density for m in sim.materials if m.name == SUBSTRATE)
+        inertial = (v / (10 * d_mean)) * d_mean * math.sqrt(rho / sigma)
+        moving = cv["time_s"] > ramp
+        return {
+            "normal_stress_kpa": sigma_kpa,
+            "peak_shear_stress_pa": float(tau_s[k_peak]),
+            "peak_displacement_m": float(disp[k_peak]),
+            "normal_stress_at_peak_pa": float(moving_average(sig, window)[k_peak]),
+            "curves": {"displacement_mm": disp * 1e3, "shear_stress_kpa": tau / 1e3,
+                       "shear_stress_smoothed_kpa": tau_s / 1e3,
+                       "normal_stress_kpa": sig / 1e3,
+                       "lower_ring_shear_stress_kpa": cv["lower_fx_n"] / a / 1e3,
+                       "plate_height_mm": cv["plate_z_m"] * 1e3, "time_s": cv["time_s"]},
+            "info": {
+                "particles": int(sub.sum()), "bonds": n_bonds,
+                "bonds_broken": int(sim.bonds.n_broken) if n_bonds else 0,
+                "mean_diameter_m": d_mean, "dt_s": sim.dt,
+                "consolidated_height_m": h_cons,
+                "consolidation_tracking": consolidation,
+                "shear_normal_stress_mean_rel_error": float(
+                    np.mean(np.abs(sig[moving] - sigma)) / sigma) if moving.any() else math.nan,
+                "servo": servo_info, "inertial_number": inertial,
+                "specimen_from_cache": hit, "specimen_build_wall_s": build_s,
+                "shear_wall_s": shear_wall_s, "build": build_info,
+                "smoothing_window_samples": window,
+            },
+        }
+
+    # ---------------------------------------------------------------- run
+    def _run(self, params: dict[str, float], seed: int) -> Result:
+        c = self._cfg
+        base, pre = run_preset(self.preset, params)
+        if (SUBSTRATE, STEEL) not in interactions_from(pre) and (STEEL, SUBSTRATE) not in \
+                interactions_from(pre):
+            raise ValueError("direct_shear: the preset needs a substrate-steel interaction")
+        runs = [self._shear_one(base, pre, seed, s) for s in c.normal_stresses_kpa]
+        if c.area_correction:
+            sig = np.array([r["normal_stress_at_peak_pa"] for r in runs])
+        else:
+            sig = np.array(c.normal_stresses_kpa) * 1e3
+        peaks = np.array([r["peak_shear_stress_pa"] for r in runs])
+        fit = fit_mohr_coulomb(sig, peaks)
+        responses = {
+            "friction_angle_deg": Response(fit.friction_angle_deg, "deg",
+                                           "Mohr–Coulomb friction angle (least squares)"),
+            "cohesion_kpa": Response(fit.cohesion_pa / 1e3, "kPa", "Mohr–Coulomb cohesion"),
+            "mohr_coulomb_r2": Response(fit.r2, "1", "R² of the Mohr–Coulomb line"),
+        }
+        curves: dict[str, np.ndarray] = {"normal_stress_kpa": sig / 1e3,
+                                         "peak_shear_stress_kpa": peaks / 1e3}
+        per_stress = {}
+        for r in runs:
+            k = _key(r["normal_stress_kpa"])
+            responses[f"peak_shear_stress_kpa_{k}"] = Response(
+                r["peak_shear_stress_pa"] / 1e3, "kPa",
+                f"peak shear stress at σ_n = {k} kPa (smoothed over {c.smoothing_mm:g} mm)")
+            for name, arr in r["curves"].items():
+                curves[f"{name}_{k}"] = np.asarray(arr)
+            per_stress[k] = {**r["info"], "peak_displacement_mm": r["peak_displacement_m"] * 1e3,
+                             "normal_stress_at_peak_kpa": r["normal_stress_at_peak_pa"] / 1e3}
+        i_max = max(r["info"]["inertial_number"] for r in runs)
+        info = {
+            "per_normal_stress": per_stress, "mohr_coulomb": fit.as_dict(),
+            "inertial_number_max": i_max, "quasi_static": bool(i_max < 1e-3),
+            "shear_force": "−(F_x on upper ring + F_x on loading plate); the plate moves with "
+                           "the upper ring",
+            "area": "overlap area A(δ)" if c.area_correction else "nominal area π D²/4",
+            "quasi_static_note": (f"inertial number I = γ̇ d̄ sqrt(ρ/σ_n), γ̇ = v/(10 d̄): "
+                                  f"max {i_max:.2e} ({'≪' if i_max < 1e-3 else 'not ≪'} 1e-2)"),
+        }
+        result = Result(self.name, responses, curves=curves, info=info)
+        if self.plots:
+            result.files["plot"] = self._plot(result, os.path.join(self.out_dir,
+                                                                   "direct_shear.png"))
+        return result
+
+    def settings(self) -> dict[str, Any]:
+        out = super().settings()
+        out.pop("responses", None)  # derived from normal_stresses_kpa
+        return out
+
+    def _plot(self, result: Result, path: str) -> str:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        c, cv = self._cfg, result.curves
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+        for i, s in enumerate(c.normal_stresses_kpa):
+            k = _key(s)
+            a1.plot(cv[f"displacement_mm_{k}"], cv[f"shear_stress_kpa_{k}"], color=f"C{i}",
+                    lw=0.5, alpha=0.35)
+            a1.plot(cv[f"displacement_mm_{k}"], cv[f"shear_stress_smoothed_kpa_{k}"],
+                    color=f"C{i}", lw=1.5, label=f"σ_n = {k} kPa")
+            pk = result[f"peak_shear_stress_kpa_{k}"]
+            d_pk = result.info["per_normal_stress"][k]["peak_displacement_mm"]
+            a1.plot([d_pk], [pk], "o", color=f"C{i}", ms=4)
+        a1.set_xlabel("shear displacement (mm)")
+        a1.set_ylabel("shear stress τ (kPa)")
+        a1.set_title("Shear stress vs displacement (thin: raw, thick: smoothed)")
+        a1.legend(fontsize=8)
+        sig, pk = cv["normal_stress_kpa"], cv["peak_shear_stress_kpa"]
+        fit = result.info["mohr_coulomb"]
+        xs = np.linspace(0, max(sig.max(), 200) * 1.05, 50)
+        a2.plot(sig, pk, "o", color="C0", label="simulated peaks")
+        a2.plot(xs, fit["cohesion_pa"] / 1e3 + fit["slope"] * xs, color="C0",
+                label=f"fit: φ = {fit['friction_angle_deg']:.2f}°, "
+                      f"c = {fit['cohesion_pa'] / 1e3:.2f} kPa, R² = {fit['r2']:.3f}")
+        ms, mt = table3_measured()
+        a2.plot(ms / 1e3, mt / 1e3, "s", color="0.5", mfc="none",
+                label="measured (study, Table 3)")
+        a2.set_xlabel("normal stress σ_n (kPa)")
+        a2.set_ylabel("peak shear stress τ (kPa)")
+        a2.set_xlim(left=0)
+        a2.set_ylim(bottom=0)
+        a2.set_title("Mohr–Coulomb line")
+        a2.legend(fontsize=8)
+        fig.tight_layout()
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        fig.savefig(path, dpi=150)
+        plt.close(fig)
+        return path

@@ -1,0 +1,485 @@
+"""Sliding angle: a bed of substrate on a steel plate tilted until it slides.
+
+The study's substrate–steel test (spec/PAPER.md §1–3): moist substrate on a steel plate
+(a "tilting trough") tilted at 5 °/s until the substrate slides continuously; measured
+23.80, 24.95, 24.30 → 24.35°. The virtual test calibrates the substrate–steel
+interaction (``interactions.substrate-steel.restitution / static_friction /
+rolling_friction``).
+
+Set-up
+------
+1. **Specimen** (cached, :func:`plugdem.build.cache.cached`): a rectangular frame of four
+   steel planes on a horizontal steel plate (one rectangle primitive, hinge along its
+   down-slope edge x = 0); the frame is filled with the preset's substrate size
+   distribution (diameters × ``particle_scale``) by :func:`plugdem.build.fill.fill`
+   (random insertion, settling with preparation damping, strike-off level with the
+   bed height). The specimen depends only on the geometry, the size distribution and
+   scale, the materials, the substrate contact-radius scale, the *preset's* (not the
+   run's) substrate–substrate and substrate–steel interactions used to settle it, the
+   settling criterion and the seed.
+2. **Run**: the run's parameters are applied (``set_interaction`` for every pair, the
+   substrate–substrate BondSpec); with ``bonded=True`` every substrate pair whose
+   contact spheres overlap is bonded (Hertz-Mindlin with Bonding, the moist substrate
+   slides as one block as in the study); the frame walls are removed and the bed
+   relaxes for ``relax_s``; then the plate turns about the hinge at ``tilt_rate_deg_s``
+   (:class:`plugdem.engine.motion.Rotate`) until sliding is confirmed or
+   ``max_angle_deg`` is reached.
+
+Measurement
+-----------
+Every ``sample_every_s`` the bed's particles (those present when tilting started) are
+expressed in the plate's frame: the down-slope unit vector **e** = −Q **e**ₓ (towards
+the hinge), the displacement along the plate uᵢ = (**x**ᵢ − **h**)·**e** − its value at
+the start of tilting, and the velocity relative to the plate
+vᵢ = (**v**ᵢ − **Ω** × (**x**ᵢ − **h**))·**e**; u and v are their means over the bed.
+
+Criterion (:func:`find_sliding_onset`): sliding is *continuous* at the first sample
+where u > ``displacement_threshold_d`` × d̄ (d̄: the bed's number-mean diameter) and
+v > ``velocity_threshold_mm_s``, and v stays above that threshold for a further
+``sustain_s``; a slip that stops earlier is ignored (stick–slip). The **sliding angle**
+is the plate angle at the start of that uninterrupted run of v > threshold (the onset
+of the motion that became continuous), linearly interpolated at the threshold crossing.
+This dates the onset back from the moment the displacement criterion is met, so the
+result hardly depends on the tilt rate: for a rigid block the delay between the angle
+atan μ and the velocity threshold is t = sqrt(2 v_th / (g ω (cos θ + μ sin θ))),
+0.24° at 5 °/s and 1 mm/s.
+
+Physics check: a bonded bed cannot roll, so it slides as a block when
+tan θ = μ_s(substrate–steel) (tests/experiments/test_slide.py).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+from scipy.spatial import cKDTree
+
+from plugdem.build.cache import cached
+from plugdem.build.fill import fill
+from plugdem.build.psd import DiscretePSD
+from plugdem.build.regions import BoxRegion
+from plugdem.engine.motion import Rotate
+from plugdem.engine.simulation import Simulation
+from plugdem.experiments.base import Experiment, Response, Result, register
+from plugdem.presets import (
+    apply_params,
+    bond_specs_from,
+    contact_radius_scale,
+    interactions_from,
+    load_preset,
+    simulation_from,
+)
+
+SUBSTRATE, STEEL = "substrate", "steel"
+
+#: configurations: ``quick`` (tests, demos; coarse particles, faster tilt) and
+#: ``standard`` (the study's set-up: real particle sizes, 5 °/s)
+QUICK = {"bed_length_mm": 30.0, "bed_width_mm": 30.0, "bed_height_mm": 8.0,
+         "particle_scale": 2.0, "tilt_rate_deg_s": 20.0, "relax_s": 0.05,
+         "settle_time_s": 0.3}
+STANDARD = {"bed_length_mm": 40.0, "bed_width_mm": 40.0, "bed_height_mm": 10.0,
+            "particle_scale": 1.0, "tilt_rate_deg_s": 5.0, "relax_s": 0.1,
+            "settle_time_s": 1.0}
+
+
+class SlideSettings(BaseModel):
+    """Validated settings of :class:`Slide` (lengths in mm, angles in degrees)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    bed_length_mm: float = Field(gt=0, le=500, description="bed length along the slope")
+    bed_width_mm: float = Field(gt=0, le=500, description="bed width across the slope")
+    bed_height_mm: float = Field(gt=0, le=100, description="bed height (strike-off level)")
+    particle_scale: float = Field(ge=1.0, le=10.0,
+                                  description="multiplier of the preset's particle diameters")
+    tilt_rate_deg_s: float = Field(gt=0, le=90)
+    max_angle_deg: float = Field(default=75.0, gt=0, le=89)
+    bonded: bool = True
+    displacement_threshold_d: float = Field(default=1.0, gt=0,
+                                            description="u threshold in mean diameters")
+    velocity_threshold_mm_s: float = Field(default=1.0, gt=0)
+    sustain_s: float = Field(default=0.1, ge=0)
+    downslope_margin_mm: float = Field(default=20.0, gt=0,
+                                       description="plate between the bed and the hinge")
+    relax_s: float = Field(ge=0, description="relaxation after the frame is removed (s)")
+    sample_every_s: float = Field(default=0.002, gt=0)
+    settle_time_s: float = Field(gt=0, description="longest settling of the fill (s)")
+    settle_ke_ratio: float = Field(default=1e-5, gt=0)
+    solid_fraction_guess: float = Field(default=0.6, gt=0.2, lt=0.74,
+                                        description="settled solid fraction used to size "
+                                                    "the fill")
+
+
+def _scaled_psd(preset: dict, scale: float) -> DiscretePSD:
+    p = preset["substrate_psd"]
+    return DiscretePSD(np.asarray(p["diameters"], float) * scale, p["mass_fractions"])
+
+
+def run_preset(preset: str | dict, params: dict[str, float]) -> tuple[dict, dict]:
+    """(base preset, preset with ``params`` applied as dotted paths)."""
+    base = load_preset(preset) if isinstance(preset, str) else copy.deepcopy(preset)
+    return base, apply_params(base, params)
+
+
+def apply_run_parameters(sim: Simulation, pre: dict) -> None:
+    """Set every interaction and bond spec of ``pre`` on a (cached) simulation."""
+    for pair, inter in interactions_from(pre).items():
+        sim.set_interaction(pair, inter)
+    for pair, spec in bond_specs_from(pre).items():
+        sim.set_bond_spec(pair, spec)
+
+
+def bond_by_contact_radius(sim: Simulation, material: str = SUBSTRATE) -> int:
+    """Bond every pair of ``material`` particles whose contact spheres overlap
+    (|x_i − x_j| < R_c,i + R_c,j, spec/CONTACT_MODELS.md §3.2) with the material pair's
+    BondSpec; returns the number of bonds made.
+
+    Written here rather than calling ``Simulation.create_bonds`` because that method
+    (engine/simulation.py) overwrites its ``pairs`` argument with the k-d tree's pair
+    array and then filters by it, so it makes no bonds at all.
+    """
+    p = sim.particles
+    sel = p.materials == material
+    ids, x, rc = p.ids[sel], p.positions[sel], p.contact_radii[sel]
+    if len(ids) < 2:
+        return 0
+    pairs = cKDTree(x).query_pairs(2.0 * float(rc.max()), output_type="ndarray")
+    if len(pairs) == 0:
+        return 0
+    a, b = pairs[:, 0], pairs[:, 1]
+    close = np.linalg.norm(x[a] - x[b], axis=1) < rc[a] + rc[b]
+    # sorted for a reproducible bond order
+    pairs = np.sort(np.stack([ids[a[close]], ids[b[close]]], axis=1), axis=1)
+    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    return sim.add_bonds(pairs) if len(pairs) else 0
+
+
+def reloaded(sim: Simulation, hit: bool, folder: str) -> Simulation:
+    """A freshly built specimen goes through a checkpoint too, so a run from a fresh
+    build and one from the cache start from the same bits."""
+    if hit:
+        return sim
+    path = os.path.join(folder, f"roundtrip-{os.getpid()}-{id(sim)}.npz")
+    sim.save(path)
+    try:
+        return Simulation.load(path)
+    finally:
+        os.remove(path)
+
+
+def find_sliding_onset(time_s, angle_deg, displacement_m, velocity_m_s, *,
+                       displacement_threshold_m: float, velocity_threshold_m_s: float,
+                       sustain_s: float) -> dict[str, Any]:
+    """Onset of continuous sliding from sampled series (the criterion of the module
+    docstring).
+
+    Returns ``status`` (``"confirmed"``, ``"pending"``: the criterion was met less than
+    ``sustain_s`` before the last sample, or ``"none"``), ``detect_index`` (first sample
+    of the confirmed sliding with u and v over their thresholds), ``onset_index`` (first
+    sample of the uninterrupted run of v > threshold containing it) and
+    ``onset_angle_deg`` (interpolated where v crosses the threshold; NaN if none).
+    """
+    t = np.asarray(time_s, float)
+    ang = np.asarray(angle_deg, float)
+    u = np.asarray(displacement_m, float)
+    v = np.asarray(velocity_m_s, float)
+    out = {"status": "none", "detect_index": -1, "onset_index": -1,
+           "onset_angle_deg": math.nan, "onset_time_s": math.nan}
+    moving = v > velocity_threshold_m_s
+    candidates = np.flatnonzero(moving & (u > displacement_threshold_m))
+    stopped = np.flatnonzero(~moving)
+    k_next = 0
+    for k in candidates:
+        if k < k_next:
+            continue
+        later_stop = stopped[stopped > k]
+        end = t[k] + sustain_s
+        if later_stop.size and t[later_stop[0]] <= end:
+            k_next = later_stop[0]  # a slip that stopped: look further on
+            continue
+        before = stopped[stopped < k]
+        j = int(before[-1]) + 1 if before.size else 0
+        out.update(detect_index=int(k), onset_index=j,
+                   status="confirmed" if t[-1] >= end else "pending")
+        if j > 0:  # interpolate the threshold crossing between samples j-1 and j
+            f = (velocity_threshold_m_s - v[j - 1]) / (v[j] - v[j - 1])
+            out["onset_angle_deg"] = float(ang[j - 1] + f * (ang[j] - ang[j - 1]))
+            out["onset_time_s"] = float(t[j - 1] + f * (t[j] - t[j - 1]))
+        else:
+            out["onset_angle_deg"], out["onset_time_s"] = float(ang[0]), float(t[0])
+        return out
+    return out
+
+
+@register("slide")
+class Slide(Experiment):
+    """Sliding angle of a substrate bed on a tilting steel plate (see module docstring).
+
+    Args (besides the base class's ``preset``, ``quick``, ``out_dir``, ``vtk``, ``plots``,
+    ``progress``): every field of :class:`SlideSettings`; those left ``None`` take the
+    ``quick`` or ``standard`` value (``QUICK``, ``STANDARD``). ``use_cache`` reuses the
+    filled bed (``$PLUGDEM_CACHE``); ``threads`` sets numba threads (results do not
+    depend on it).
+
+    Example:
+        >>> from plugdem.experiments.slide import Slide
+        >>> r = Slide(quick=True).run({"interactions.substrate-steel.static_friction": 0.3})
+        >>> r["sliding_angle_deg"]  # doctest: +SKIP
+    """
+
+    responses = {"sliding_angle_deg": "deg"}
+
+    def __init__(self, *, bed_length_mm: float | None = None, bed_width_mm: float | None = None,
+                 bed_height_mm: float | None = None, particle_scale: float | None = None,
+                 tilt_rate_deg_s: float | None = None, max_angle_deg: float = 75.0,
+                 bonded: bool = True, displacement_threshold_d: float = 1.0,
+                 velocity_threshold_mm_s: float = 1.0, sustain_s: float = 0.1,
+                 downslope_margin_mm: float = 20.0, relax_s: float | None = None,
+                 sample_every_s: float = 0.002, settle_time_s: float | None = None,
+                 settle_ke_ratio: float = 1e-5, solid_fraction_guess: float = 0.6,
+                 use_cache: bool = True, threads: int | None = None, **kw):
+        super().__init__(**kw)
+        given = {"bed_length_mm": bed_length_mm, "bed_width_mm": bed_width_mm,
+                 "bed_height_mm": bed_height_mm, "particle_scale": particle_scale,
+                 "tilt_rate_deg_s": tilt_rate_deg_s, "relax_s": relax_s,
+                 "settle_time_s": settle_time_s}
+        defaults = QUICK if self.quick else STANDARD
+        resolved = {k: (defaults[k] if v is None else v) for k, v in given.items()}
+        cfg = SlideSettings(max_angle_deg=max_angle_deg, bonded=bonded,
+                            displacement_threshold_d=displacement_threshold_d,
+                            velocity_threshold_mm_s=velocity_threshold_mm_s,
+                            sustain_s=sustain_s, downslope_margin_mm=downslope_margin_mm,
+                            sample_every_s=sample_every_s, settle_ke_ratio=settle_ke_ratio,
+                            solid_fraction_guess=solid_fraction_guess, **resolved)
+        for k, v in cfg.model_dump().items():
+            setattr(self, k, v)
+        self._cfg = cfg
+        self._use_cache = bool(use_cache)
+        if threads is not None and (isinstance(threads, bool) or int(threads) < 1):
+            raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
+        self._threads = threads
+        if (self.vtk or self.plots) and not self.out_dir:
+            raise ValueError("vtk=True and plots=True write files: give out_dir as well")
+
+    # ---------------------------------------------------------------- geometry
+    def _geometry(self) -> dict[str, float]:
+        c = self._cfg
+        L, W, H = c.bed_length_mm * 1e-3, c.bed_width_mm * 1e-3, c.bed_height_mm * 1e-3
+        m = c.downslope_margin_mm * 1e-3
+        plate_len = m + L + 5e-3
+        plate_w = W + 10e-3
+        return {"L": L, "W": W, "H": H, "x0": m, "plate_len": plate_len, "plate_w": plate_w}
+
+    def _domain(self, g: dict, d_max: float):
+        th = math.radians(self._cfg.max_angle_deg)
+        reach = g["plate_len"] + g["H"] + 2 * d_max
+        lo = (-0.03, -0.5 * g["plate_w"] - 0.01, -0.02)
+        hi = (g["plate_len"] + 0.01, 0.5 * g["plate_w"] + 0.01, reach * math.sin(th) + g["H"]
+              + 0.02)
+        return lo, hi
+
+    def specimen_settings(self, base: dict, pre: dict) -> dict:
+        """What the filled bed depends on (the specimen-cache key)."""
+        c = self._cfg
+        return {
+            "bed_mm": [c.bed_length_mm, c.bed_width_mm, c.bed_height_mm],
+            "downslope_margin_mm": c.downslope_margin_mm, "max_angle_deg": c.max_angle_deg,
+            "particle_scale": c.particle_scale, "substrate_psd": pre["substrate_psd"],
+            "materials": {k: pre["materials"][k] for k in (SUBSTRATE, STEEL)},
+            "contact_radius_scale": contact_radius_scale(pre, SUBSTRATE),
+            "preparation_interactions": {k: base["interactions"][k] for k in
+                                         ("substrate-substrate", "substrate-steel")},
+            "settle_time_s": c.settle_time_s, "settle_ke_ratio": c.settle_ke_ratio,
+            "solid_fraction_guess": c.solid_fraction_guess,
+        }
+
+    def _build(self, base: dict, pre: dict, seed: int) -> tuple[Simulation, dict]:
+        c, g = self._cfg, self._geometry()
+        prep = copy.deepcopy(base)
+        prep["materials"] = pre["materials"]
+        prep["substrate_psd"] = pre["substrate_psd"]
+        psd = _scaled_psd(prep, c.particle_scale)
+        lo, hi = self._domain(g, psd.d_max_m)
+        sim = simulation_from(prep, domain=(lo, hi), on_escape="remove", threads=self._threads)
+        sim.add_rectangle([0.5 * g["plate_len"], 0.0, 0.0], [0, 0, 1], g["plate_len"],
+                          g["plate_w"], material=STEEL, u_direction=[1, 0, 0], name="plate")
+        x0, x1, y1 = g["x0"], g["x0"] + g["L"], 0.5 * g["W"]
+        for name, point, normal in (("frame_x0", [x0, 0, 0], [1, 0, 0]),
+                                    ("frame_x1", [x1, 0, 0], [-1, 0, 0]),
+                                    ("frame_y0", [0, -y1, 0], [0, 1, 0]),
+                                    ("frame_y1", [0, y1, 0], [0, -1, 0])):
+            sim.add_plane(point, normal, material=STEEL, name=name)
+        solid = g["L"] * g["W"] * g["H"] * c.solid_fraction_guess * 1.1  # 10 % struck off
+        h_ins = solid / (0.28 * g["L"] * g["W"])
+        region = BoxRegion((x0, -y1, 0.0), (x1, y1, h_ins))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a few spheres not fitting is harmless here
+            rep = fill(sim, region, psd, material=SUBSTRATE, rng=np.random.default_rng(seed),
+                       solid_volume_m3=solid, strike_off_z=g["H"],
+                       contact_radius_scale=contact_radius_scale(pre, SUBSTRATE),
+                       ke_ratio=c.settle_ke_ratio, max_settle_time_s=c.settle_time_s,
+                       progress=self.progress)
+        return sim, {"fill": rep.as_dict()}
+
+    # ---------------------------------------------------------------- run
+    def _run(self, params: dict[str, float], seed: int) -> Result:
+        c, g = self._cfg, self._geometry()
+        base, pre = run_preset(self.preset, params)
+        t0 = time.perf_counter()
+        key = self.specimen_settings(base, pre)
+        sim, build_info, hit = cached("slide-bed", key, seed,
+                                      lambda: self._build(base, pre, seed),
+                                      use_cache=self._use_cache)
+        build_s = time.perf_counter() - t0
+        sim = reloaded(sim, hit, str(_scratch()))
+        sim.threads = self._threads
+        apply_run_parameters(sim, pre)
+        n_bonds = bond_by_contact_radius(sim) if c.bonded else 0
+        for name in ("frame_x0", "frame_x1", "frame_y0", "frame_y1"):
+            sim.remove_wall(name)
+        vtk = None
+        if self.vtk:
+            from plugdem.io.vtk import VTKSeries
+
+            vtk = VTKSeries(os.path.join(self.out_dir, "vtk_slide"), "slide")
+        if c.relax_s > 0:
+            sim.run(duration=c.relax_s, vtk=vtk, progress=self.progress)
+
+        # tilt
+        p = sim.particles
+        ids0 = p.ids[p.materials == SUBSTRATE]
+        d_mean = float(np.mean(2.0 * p.radii[p.materials == SUBSTRATE]))
+        hinge = np.zeros(3)
+        plate = sim.walls["plate"]
+        t_tilt0 = sim.time
+        s0 = self._downslope(sim, ids0, plate, hinge)[0]
+        rate = c.tilt_rate_deg_s
+        sim.set_motion("plate", Rotate([0.0, -1.0, 0.0], hinge, rate_deg_s=rate, every=1000))
+        rec: dict[str, list] = {k: [] for k in ("time_s", "angle_deg", "displacement_m",
+                                                "velocity_m_s", "particles_on_plate")}
+        u_th = c.displacement_threshold_d * d_mean
+        v_th = c.velocity_threshold_mm_s * 1e-3
+        state = {"status": "none"}
+
+        def sample(s: Simulation) -> None:
+            u, v, n = self._downslope(s, ids0, plate, hinge, s0)
+            rec["time_s"].append(s.time - t_tilt0)
+            rec["angle_deg"].append(math.degrees(plate.rotation_angle))
+            rec["displacement_m"].append(u)
+            rec["velocity_m_s"].append(v)
+            rec["particles_on_plate"].append(n)
+
+        def done(s: Simulation) -> bool:
+            if not rec["time_s"] or rec["particles_on_plate"][-1] == 0:
+                return bool(rec["time_s"])
+            found = find_sliding_onset(rec["time_s"], rec["angle_deg"], rec["displacement_m"],
+                                       rec["velocity_m_s"], displacement_threshold_m=u_th,
+                                       velocity_threshold_m_s=v_th, sustain_s=c.sustain_s)
+            state["status"] = found["status"]
+            return found["status"] == "confirmed"
+
+        every = max(1, int(round(c.sample_every_s / sim.dt)))
+        sample(sim)
+        t_run0 = time.perf_counter()
+        sim.run(duration=c.max_angle_deg / rate, callback=sample, every=every, until=done,
+                check_every=every, vtk=vtk, progress=self.progress)
+        tilt_wall_s = time.perf_counter() - t_run0
+        curves = {k: np.asarray(v, float) for k, v in rec.items()}
+        found = find_sliding_onset(curves["time_s"], curves["angle_deg"],
+                                   curves["displacement_m"], curves["velocity_m_s"],
+                                   displacement_threshold_m=u_th, velocity_threshold_m_s=v_th,
+                                   sustain_s=c.sustain_s)
+        angle = found["onset_angle_deg"] if found["status"] == "confirmed" else math.nan
+        mu = float(interactions_from(pre)[(SUBSTRATE, STEEL)].static_friction) \
+            if (SUBSTRATE, STEEL) in interactions_from(pre) else math.nan
+        info = {
+            "status": found["status"], "slid": found["status"] == "confirmed",
+            "onset_index": found["onset_index"], "detect_index": found["detect_index"],
+            "onset_time_s": found["onset_time_s"],
+            "mean_diameter_m": d_mean, "displacement_threshold_m": u_th,
+            "velocity_threshold_m_s": v_th, "particles": int(len(ids0)), "bonds": n_bonds,
+            "bonds_broken": int(sim.bonds.n_broken) if n_bonds else 0,
+            "dt_s": sim.dt, "specimen_from_cache": hit, "specimen_build_wall_s": build_s,
+            "tilt_wall_s": tilt_wall_s, "simulated_tilt_s": float(curves["time_s"][-1]),
+            "build": build_info,
+            "atan_static_friction_deg": math.degrees(math.atan(mu)),
+            "criterion": (f"u > {c.displacement_threshold_d:g} mean diameters "
+                          f"({u_th * 1e3:.3g} mm) and v > {c.velocity_threshold_mm_s:g} mm/s, "
+                          f"v staying above it for {c.sustain_s:g} s; angle at the start of "
+                          "that run of v > threshold"),
+        }
+        if found["status"] != "confirmed":
+            info["warning"] = (f"no continuous sliding up to {curves['angle_deg'][-1]:.1f}° "
+                               f"(max_angle_deg={c.max_angle_deg:g}): sliding_angle_deg is NaN")
+        result = Result(self.name, {"sliding_angle_deg": Response(
+            angle, "deg", "plate angle at the onset of continuous sliding of the bed")},
+            curves={**curves, "displacement_mm": curves["displacement_m"] * 1e3,
+                    "velocity_mm_s": curves["velocity_m_s"] * 1e3}, info=info)
+        if self.plots:
+            result.files["plot"] = self._plot(result, os.path.join(self.out_dir, "slide.png"))
+        if vtk is not None:
+            result.files["vtk"] = os.path.join(self.out_dir, "vtk_slide")
+        return result
+
+    @staticmethod
+    def _downslope(sim, ids0, plate, hinge, s0=None):
+        """Mean displacement (m) along the plate's down-slope direction since tilting
+        began, mean velocity relative to the plate (m/s) and the bed particles left."""
+        p = sim.particles
+        ids = p.ids
+        pos = np.searchsorted(ids, ids0)
+        ok = (pos < len(ids)) & (ids[np.minimum(pos, len(ids) - 1)] == ids0)
+        rows = pos[ok]
+        x = p.positions[rows] - hinge
+        e = -plate.rotation[:, 0]  # −Q eₓ: towards the hinge, down the slope
+        s = x @ e
+        if s0 is None:
+            return s, 0.0, int(ok.sum())
+        if not ok.any():
+            return math.nan, math.nan, 0
+        v_rel = p.velocities[rows] - np.cross(plate.angular_velocity, x)
+        return float(np.mean(s - s0[ok])), float(np.mean(v_rel @ e)), int(ok.sum())
+
+    def _plot(self, result: Result, path: str) -> str:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        cv, info = result.curves, result.info
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        ax.plot(cv["angle_deg"], cv["displacement_mm"], color="C0", label="mean displacement")
+        ax.axhline(info["displacement_threshold_m"] * 1e3, color="C0", ls=":", lw=0.8,
+                   label="displacement threshold")
+        ax.set_xlabel("plate angle (°)")
+        ax.set_ylabel("bed displacement along the plate (mm)", color="C0")
+        ax2 = ax.twinx()
+        ax2.plot(cv["angle_deg"], cv["velocity_mm_s"], color="C1", lw=0.8,
+                 label="mean velocity rel. to plate")
+        ax2.set_ylabel("bed velocity relative to the plate (mm/s)", color="C1")
+        ang = result["sliding_angle_deg"]
+        if math.isfinite(ang):
+            ax.axvline(ang, color="k", ls="--", lw=1, label=f"onset {ang:.2f}°")
+        ax.set_title(f"Sliding angle test ({'bonded' if self._cfg.bonded else 'unbonded'} bed, "
+                     f"{self._cfg.tilt_rate_deg_s:g} °/s)")
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8)
+        fig.tight_layout()
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        fig.savefig(path, dpi=150)
+        plt.close(fig)
+        return path
+
+
+def _scratch():
+    from plugdem.build.cache import cache_root
+
+    return cache_root()
