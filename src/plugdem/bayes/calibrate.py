@@ -26,10 +26,17 @@ import numpy as np
 from plugdem.bayes._checks import check_bounds, check_names, check_runs, min_runs
 from plugdem.bayes.active_learning import acquisition, propose
 from plugdem.bayes.errors import BayesInputError
-from plugdem.bayes.posterior import LogPosterior, Posterior, make_priors, sample_posterior
+from plugdem.bayes.posterior import (
+    LogPosterior,
+    Posterior,
+    check_sampler_settings,
+    make_priors,
+    sample_posterior,
+)
 from plugdem.bayes.sensitivity import (
     SensitivityComparison,
     SobolIndices,
+    check_n_base,
     compare_with_screening,
     surrogate_sobol,
 )
@@ -319,6 +326,12 @@ def calibrate_bayes(X, Y, response_names: Sequence[str], param_names: Sequence[s
             raise BayesInputError(f"truth needs {k} values ({pnames}), got {len(truth)}",
                                   field="truth")
     prior_list = make_priors(b, pnames, priors)
+    # settings checked before the (slower) fits
+    check_sampler_settings(n_walkers, n_steps, k, moves, identifiability_threshold)
+    if sobol_n:
+        check_n_base(sobol_n)
+    if int(n_propose) < 0:
+        raise BayesInputError(f"n_propose must be ≥ 0, got {n_propose}", field="n_propose")
     warnings: list[str] = []
 
     surrogates: dict[str, GPSurrogate] = {}

@@ -78,7 +78,9 @@ def plot_corner(posterior, path, *, truths: Sequence[float] | None = None,
             if not ident[name].identified:
                 title += "\nnot identified"
             axes[j, j].set_title(title, fontsize=9)
-        if show_map:
+        if show_map and k == 1:
+            axes[0, 0].axvline(posterior.map[0], color="#d62728", lw=1.0, ls="--")
+        elif show_map:
             corner.overplot_lines(fig, posterior.map, color="#d62728", lw=1.0, ls="--")
         handles = []
         from matplotlib.lines import Line2D
@@ -89,7 +91,10 @@ def plot_corner(posterior, path, *, truths: Sequence[float] | None = None,
             handles.append(Line2D([], [], color="#d62728", ls="--", label="MAP"))
         handles.append(Line2D([], [], color="0.25", ls="--", lw=0.8,
                               label="2.5, 50, 97.5 % quantiles"))
-        fig.legend(handles=handles, loc="upper right", frameon=False)
+        if k == 1:  # no empty upper triangle to hold the legend
+            axes[0, 0].legend(handles=handles, loc="upper left", frameon=False, fontsize=8)
+        else:
+            fig.legend(handles=handles, loc="upper right", frameon=False)
         return _save(fig, path, dpi)
 
 

@@ -303,6 +303,8 @@ class Posterior:
 
     def covers(self, theta, level: int = 95) -> np.ndarray:
         """Whether each parameter of ``theta`` lies inside its credible interval."""
+        if level not in (68, 95):
+            raise BayesInputError(f"level must be 68 or 95, got {level}", field="level")
         ci = self.ci95 if level == 95 else self.ci68
         t = np.asarray(theta, dtype=float)
         return (t >= ci[:, 0]) & (t <= ci[:, 1])
@@ -344,7 +346,7 @@ class Posterior:
         }
 
 
-def _check_sampler_settings(n_walkers: int, n_steps: int, k: int, moves: str,
+def check_sampler_settings(n_walkers: int, n_steps: int, k: int, moves: str,
                             threshold: float) -> None:
     if moves not in MOVES:
         raise BayesInputError(f"moves must be one of {MOVES}, got {moves!r}", field="moves")
@@ -372,7 +374,7 @@ def sample_posterior(log_posterior: LogPosterior, *, n_walkers: int = 32,
     import emcee
 
     k = log_posterior.n_params
-    _check_sampler_settings(n_walkers, n_steps, k, moves, identifiability_threshold)
+    check_sampler_settings(n_walkers, n_steps, k, moves, identifiability_threshold)
     n_walkers, n_steps = int(n_walkers), int(n_steps)
     names = log_posterior.param_names
     priors = log_posterior.priors
@@ -469,10 +471,8 @@ def _polish(log_posterior: LogPosterior, theta0: np.ndarray,
 
     res = optimize.minimize(neg, theta0, method="L-BFGS-B",
                             bounds=[tuple(b) for b in log_posterior.bounds])
-    if res.success or res.fun < -lp0:
-        lp = -float(res.fun)
-        if lp > lp0:
-            return np.asarray(res.x, dtype=float), lp, "best sample polished by L-BFGS-B"
+    if -float(res.fun) > lp0:
+        return np.asarray(res.x, dtype=float), -float(res.fun), "best sample polished by L-BFGS-B"
     return theta0, lp0, "best kept sample (L-BFGS-B did not improve it)"
 
 

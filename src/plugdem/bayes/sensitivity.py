@@ -83,6 +83,13 @@ class SobolIndices:
         return "\n".join(lines)
 
 
+def check_n_base(n_base) -> None:
+    n = int(n_base)
+    if n < 64 or n & (n - 1):
+        raise BayesInputError(f"Sobol' base sample size must be a power of two ≥ 64, got "
+                              f"{n_base}", field="n_base")
+
+
 def sobol_indices(model: Callable[[np.ndarray], np.ndarray], bounds,
                   param_names: Sequence[str] | None = None, *, response: str = "y",
                   n_base: int = 1024, seed: int = 0, conf_level: float = 0.95,
@@ -97,11 +104,10 @@ def sobol_indices(model: Callable[[np.ndarray], np.ndarray], bounds,
 
     b = check_bounds(bounds, param_names)
     k = b.shape[0]
-    names = check_names(param_names or [f"x{j + 1}" for j in range(k)], "parameter")
+    names = check_names([f"x{j + 1}" for j in range(k)] if param_names is None
+                        else list(param_names), "parameter")
+    check_n_base(n_base)
     n_base = int(n_base)
-    if n_base < 64 or n_base & (n_base - 1):
-        raise BayesInputError(f"n_base must be a power of two ≥ 64, got {n_base}",
-                              field="n_base")
     if not 0 < conf_level < 1:
         raise BayesInputError(f"conf_level must be in (0, 1), got {conf_level}",
                               field="conf_level")
@@ -115,9 +121,11 @@ def sobol_indices(model: Callable[[np.ndarray], np.ndarray], bounds,
     if np.var(y) == 0:
         raise BayesInputError(f"{response} is constant over the box; Sobol' indices are "
                               "undefined", field=response)
+    # SALib 1.6 seeds its bootstrap only `if seed:`, so seed 0 would fall back to the
+    # global numpy state; seed + 1 keeps every seed (0 included) deterministic
     si = sobol_analyze.analyze(problem, y, calc_second_order=False,
                                num_resamples=num_resamples, conf_level=conf_level,
-                               seed=seed)
+                               seed=int(seed) + 1)
     return SobolIndices(response=response, param_names=names,
                         S1=np.asarray(si["S1"], dtype=float),
                         S1_conf=np.asarray(si["S1_conf"], dtype=float),

@@ -162,8 +162,9 @@ class GPSurrogate:
                                   field="n_restarts")
         self.bounds = check_bounds(bounds, param_names)
         k = self.bounds.shape[0]
-        self.param_names = check_names(param_names or [f"x{j + 1}" for j in range(k)],
-                                       "parameter")
+        self.param_names = check_names(
+            [f"x{j + 1}" for j in range(k)] if param_names is None else list(param_names),
+            "parameter")
         self.response_name = str(response_name)
         self.kernel = kernel
         self.n_restarts = int(n_restarts)
