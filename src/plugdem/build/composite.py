@@ -33,6 +33,9 @@ from plugdem.engine.simulation import Simulation
 from plugdem.presets import contact_radius_scale, load_preset, simulation_from
 
 
+RECIPE_VERSION = 1  # bump when the recipe changes: cached specimens are then rebuilt
+
+
 def _scaled_psd(psd: DiscretePSD, scale: float) -> DiscretePSD:
     return DiscretePSD(np.asarray(psd.diameters_m) * scale, psd.target_mass_fractions)
 
@@ -43,7 +46,7 @@ def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_sc
     pre = load_preset(preset) if isinstance(preset, str) else preset
     keep = {k: pre[k] for k in ("materials", "interactions", "bonds", "contact_radius_scale",
                                 "root", "cell", "substrate_psd") if k in pre}
-    return {"preset": keep, "quick": bool(quick), "quick_scale": float(quick_scale),
+    return {"recipe": RECIPE_VERSION, "preset": keep, "quick": bool(quick), "quick_scale": float(quick_scale),
             "root_mode": root_mode, "root_sphere_diameter": float(root_sphere_diameter),
             "fill_excess": float(fill_excess), "remove_cell": bool(remove_cell)}
 

@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import Literal
 
 import numpy as np
@@ -295,7 +295,7 @@ def build_skeleton(arch: RootArchitecture | None = None, seed=0,
 
 
 # ---------------------------------------------------------------------- layer patterns
-@lru_cache(maxsize=None)
+@cache
 def _family(fam: int, m: int) -> tuple[np.ndarray, np.ndarray]:
     """Points of hexagonal family ``fam`` within radius m (units of the spacing), sorted
     by ring then angle, and their radii."""
@@ -331,12 +331,27 @@ def _pattern(key: tuple[int, int]) -> np.ndarray:
     return _family(fam, m)[0][:count]
 
 
+@lru_cache(maxsize=4096)
+def _keys_within(a: float) -> tuple[tuple[int, int], ...]:
+    """Every pattern (family, count up to a full ring) with centres within ``a``, largest
+    first: the candidates where a root narrows into a junction."""
+    out = {(0, 1)}
+    if a >= 0.5 - 1e-12:
+        m = int(math.ceil(a)) + 1
+        for fam in range(3):
+            rho = _family(fam, m)[1]
+            rho = rho[rho <= a + 1e-12]
+            ends = np.append(np.flatnonzero(np.diff(rho) > 1e-9) + 1, rho.size)
+            out.update((fam, int(c)) for c in ends if c > 0)
+    return tuple(sorted(out, key=lambda k: (-k[1], k[0])))
+
+
 def _hex_pattern(a: float) -> np.ndarray:
     """Centres (m, 2), in units of the spacing, of the pattern of :func:`_pattern_key`."""
     return _pattern(_pattern_key(a))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _spacing_keys(kp: tuple[int, int], kq: tuple[int, int]) -> float:
     return _layer_spacing(_pattern(kp), _pattern(kq))
 
@@ -493,38 +508,48 @@ def _fibrous_layers(node, u, ell, r_f, s0, x, r):
 
     s = s_cap
     t = ell + r_f - 0.5 * s
+    def clear_at(key, s):  # the smallest t at which a layer ``key`` is clear of (x, r)
+        return max(0.0, _contact_t(node + lateral(_pattern(key), s), u, 0.5 * s, x, r)[0])
+
     keys, facs = [_pattern_key(a_at(t, s))], [0.0]
     while True:
-        kq = _pattern_key(a_at(t - h_min * s, s))
-        q = _pattern(kq)
-        f = _spacing_keys(keys[-1], kq)
-        t_new = t - f * s
-        if t_new < max(0.0, _contact_t(node + lateral(q, s), u, 0.5 * s, x, r)[0]):
+        # the pattern that fits the root here, or near the junction the largest smaller
+        # one that clears the spheres already there
+        for kq in _keys_within(round(a_at(t - h_min * s, s), 12)):
+            f = _spacing_keys(keys[-1], kq)
+            if t - f * s >= clear_at(kq, s):
+                break
+        else:
             break
         keys.append(kq)
         facs.append(f)
-        t = t_new
+        t = t - f * s
+    kq = (0, 1)  # the closing layer: one sphere on the axis
+    f = _spacing_keys(keys[-1], kq)
     if len(keys) < 2:
         raise ValueError(
             f"a fibrous root of length {ell:.4g} m has room for fewer than two layers of "
             f"spheres of {s:.3g} m beyond the spheres at the growth node; lengthen it "
             "(larger spread L3), thin the taproot, or use fewer fibrous roots")
     # one more layer (q, f), touching: s = (ℓ + d_f/2 − t_c(s)) / (1/2 + Σ f)
+    # the largest s in [0.85, 1] s_cap at which it clears: h(s) = t_close(s) − t_c(s) ≥ 0
+    # (h is continuous unless the sphere that the layer touches changes: then a gap)
     total = sum(facs) + f
-    s_fit, fitted = s_cap, False
-    for _ in range(100):
-        s_new = (ell + r_f - _contact_t(node + lateral(q, s_fit), u, 0.5 * s_fit, x, r)[0]) / (
-            0.5 + total)
-        if not (0.85 * s_cap <= s_new <= s_cap):
-            break
-        if abs(s_new - s_fit) <= 1e-14 * s0:  # (t_c can jump with s: then no fixed point)
-            fitted = True
-            break
-        s_fit = s_new
-    if fitted:
+
+    def h(s):
+        return ell + r_f - s * (0.5 + total) - clear_at(kq, s)
+
+    lo, hi = 0.85 * s_cap, s_cap
+    if h(lo) >= 0.0:
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if h(mid) >= 0.0:
+                lo = mid
+            else:
+                hi = mid
         keys.append(kq)
         facs.append(f)
-        s = s_new
+        s = lo
     pats = [_pattern(k) for k in keys]
     ts = ell + r_f - 0.5 * s - s * np.cumsum(facs)
     t_c, partner, which = _contact_t(node + lateral(pats[-1], s), u, 0.5 * s, x, r)
@@ -536,39 +561,36 @@ def _fibrous_layers(node, u, ell, r_f, s0, x, r):
 
 
 def _chain_taproot(arch: RootArchitecture):
-    """Sphere centres (depths) and radii of the chain down the taproot."""
+    """The chain down the taproot: touching spheres of radius λ R(t) at depth t, the top
+    one touching the crown plane, the n-th the tip plane; n is the smallest count that
+    reaches the tip with λ = 1, and λ ≤ 1 makes it fit. Returns (depths, radii, λ)."""
     big_h = arch.taproot_length_m
     c0 = 0.5 * arch.taproot_top_diameter_m
     k = (arch.taproot_top_diameter_m - arch.taproot_tip_diameter_m) / (2.0 * big_h)
 
-    def chain(eps, n=None):
-        r = c0 / (1.0 + k)  # top sphere: its top at the crown, radius R(its centre)
+    def chain(lam, n=None):
+        r = lam * c0 / (1.0 + lam * k)  # r = λ R(r): its top at the crown
         t = r
         ts, rs = [t], [r]
-        while (n is None and t + r < big_h) or (n is not None and len(ts) < n):
-            r_new = (c0 - k * (t + (1.0 - eps) * r)) / (1.0 + k * (1.0 - eps))
-            t = t + (1.0 - eps) * (r + r_new)
-            r = r_new
+        while (n is None and t + r < big_h * (1 - 1e-12)) or (n is not None and len(ts) < n):
+            # touching: r' = λ R(t + r + r')
+            r_new = lam * (c0 - k * (t + r)) / (1.0 + lam * k)
+            t, r = t + r + r_new, r_new
             ts.append(t)
             rs.append(r)
         return np.asarray(ts), np.asarray(rs)
 
-    ts, rs = chain(0.0)
-    n = len(ts)
-    lo, hi = 0.0, 0.9
-    if ts[-1] + rs[-1] > big_h * (1 + 1e-12) and n > 1:
-        for _ in range(200):
+    ts, rs = chain(1.0)
+    lam = 1.0
+    if ts[-1] + rs[-1] > big_h * (1 + 1e-12):
+        n, lo, hi = len(ts), 0.5, 1.0
+        for _ in range(100):
             mid = 0.5 * (lo + hi)
             t2, r2 = chain(mid, n)
-            if t2[-1] + r2[-1] > big_h:
-                lo = mid
-            else:
-                hi = mid
-        ts, rs = chain(hi, n)
-        eps = hi
-    else:
-        eps = 0.0
-    return ts, rs, eps
+            lo, hi = (lo, mid) if t2[-1] + r2[-1] > big_h else (mid, hi)
+        lam = lo
+        ts, rs = chain(lam, n)
+    return ts, rs, lam
 
 
 # ---------------------------------------------------------------------- the model
@@ -760,6 +782,21 @@ class RootModel:
         return ids
 
 
+def _check_overlaps(x, r, seg, tol):
+    """Refuse overlapping spheres (crowded fibrous roots)."""
+    pairs = cKDTree(x).query_pairs(2.0 * float(r.max()), output_type="ndarray")
+    if len(pairs) == 0:
+        return
+    i, j = pairs[:, 0], pairs[:, 1]
+    over = r[i] + r[j] - np.linalg.norm(x[i] - x[j], axis=1) > tol + 1e-12 * float(r.max())
+    if np.any(over):
+        a, b = pairs[over][0]
+        raise ValueError(
+            f"the spheres of segments {int(seg[a])} and {int(seg[b])} (0–1 taproot, 2.. "
+            "fibrous roots) overlap: the fibrous roots are too crowded at the growth node; "
+            "use fewer or thinner fibrous roots, spread their azimuths or inclinations")
+
+
 def _bond_pairs(x, r, frac, extra):
     tree = cKDTree(x)
     pairs = tree.query_pairs(2.0 * float(r.max()) * (1.0 + frac), output_type="ndarray")
@@ -820,8 +857,8 @@ def build_root(arch: RootArchitecture | None = None,
             r_parts.append(np.full(len(p), 0.5 * s_t))
             lay_parts.append(np.full(len(p), k))
     else:
-        ts, rs, eps = _chain_taproot(arch)
-        info.update(taproot_overlap_fraction=eps)
+        ts, rs, lam = _chain_taproot(arch)
+        info.update(taproot_diameter_scale=lam)
         x_parts.append(np.column_stack([np.zeros((len(ts), 2)), -ts]))
         r_parts.append(rs)
         lay_parts.append(np.arange(len(ts)))
@@ -831,45 +868,30 @@ def build_root(arch: RootArchitecture | None = None,
     kind_parts.append(np.full(len(x_tap), TAPROOT))
 
     r_f = 0.5 * arch.fibrous_diameter_m
-    fib_s, fib_gap, fib_eps = [], [], []
+    # chain mode: one sphere of the fibrous diameter per cross-section (a touching chain)
+    s_fib = min(sphere_diameter, 2.0 * r_f) if mode == "packed" else 2.0 * r_f
+    fib_s, fib_gap = [], []
     for f, u in enumerate(sk.fibrous_directions):
         x_all, r_all = np.vstack(x_parts), np.concatenate(r_parts)
         base = len(r_all)
-        if mode == "packed":
-            pos, rad, lay, (which, partner), s_f, gap = _fibrous_layers(
-                node, u, sk.fibrous_length_m, r_f, min(sphere_diameter, 2.0 * r_f),
-                x_all, r_all)
-            fib_s.append(s_f)
-            fib_gap.append(gap)
-            extra.append((base + which, partner))
-        else:
-            t_c, partner, _ = _contact_t(node[None, :], u, r_f, x_all, r_all)
-            room = sk.fibrous_length_m - t_c
-            if room < 2.0 * r_f * (1.0 - 1e-9):
-                raise ValueError(
-                    f"fibrous root {f} ends {room:.3g} m beyond the taproot chain: no room for"
-                    " two spheres; lengthen it (larger spread L3) or thin the taproot")
-            n_gaps = math.ceil(room / (2.0 * r_f) - 1e-9)
-            step = room / n_gaps
-            fib_eps.append(1.0 - step / (2.0 * r_f))
-            ts = sk.fibrous_length_m - step * np.arange(n_gaps, -1, -1)
-            pos = node + ts[:, None] * u
-            rad = np.full(len(pos), r_f)
-            lay = np.arange(len(pos))
-            extra += [(base, partner)] + [(base + k, base + k + 1) for k in range(len(pos) - 1)]
+        pos, rad, lay, (which, partner), s_f, gap = _fibrous_layers(
+            node, u, sk.fibrous_length_m, r_f, s_fib, x_all, r_all)
+        fib_s.append(s_f)
+        fib_gap.append(gap)
+        extra.append((base + which, partner))
+        if mode == "chain":
+            extra += [(base + k, base + k + 1) for k in range(len(pos) - 1)]
         x_parts.append(pos)
         r_parts.append(rad)
         lay_parts.append(lay)
         seg_parts.append(np.full(len(pos), 2 + f))
         kind_parts.append(np.full(len(pos), FIBROUS))
-    if mode == "packed":
-        info["fibrous_sphere_diameters_m"] = fib_s
-        info["fibrous_junction_gaps_m"] = fib_gap
-    else:
-        info["max_overlap_fraction"] = max([info["taproot_overlap_fraction"]] + fib_eps)
+    info["fibrous_sphere_diameters_m"] = fib_s
+    info["fibrous_junction_gaps_m"] = fib_gap
 
     x = np.vstack(x_parts)
     r = np.concatenate(r_parts)
+    _check_overlaps(x, r, np.concatenate(seg_parts), OVERLAP_TOLERANCE_REL * float(r.min()))
     bonds = _bond_pairs(x, r, bond_gap_fraction, extra)
     n_comp, _ = connected_components(
         coo_matrix((np.ones(len(bonds)), (bonds[:, 0], bonds[:, 1])), shape=(len(r),) * 2),

@@ -62,6 +62,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from plugdem.build.cache import cache_root, cached
 from plugdem.build.fill import fill
 from plugdem.build.regions import CylinderRegion
+from plugdem.engine.integrate import rayleigh_time
 from plugdem.engine.motion import Servo, Translate, trapezoid
 from plugdem.engine.simulation import Simulation
 from plugdem.experiments.base import Experiment, Response, Result, register
@@ -81,8 +82,8 @@ STUDY_NORMAL_STRESSES_KPA = (50.0, 100.0, 150.0, 200.0)
 
 #: ``quick``: a smaller box of coarser particles sheared faster (tests, demos);
 #: ``standard``: the study's apparatus and rate
-QUICK = {"diameter_mm": 32.0, "height_mm": 16.0, "n_segments": 32, "particle_scale": 2.0,
-         "shear_speed_mm_s": 20.0, "consolidation_s": 0.04, "settle_time_s": 0.3}
+QUICK = {"diameter_mm": 28.0, "height_mm": 14.0, "n_segments": 32, "particle_scale": 2.0,
+         "shear_speed_mm_s": 100.0, "consolidation_s": 0.15, "settle_time_s": 0.3}
 STANDARD = {"diameter_mm": 61.8, "height_mm": 20.0, "n_segments": 48, "particle_scale": 1.0,
             "shear_speed_mm_s": 1.0, "consolidation_s": 0.2, "settle_time_s": 1.0}
 
@@ -103,14 +104,21 @@ class DirectShearSettings(BaseModel):
     bonded: bool = True
     bond_stage: Literal["consolidated", "filled"] = "consolidated"
     area_correction: bool = False
-    consolidation_s: float = Field(gt=0)
+    consolidation_s: float = Field(gt=0, description="longest consolidation under σ_n (s)")
+    preparation_stress_kpa: float = Field(default=50.0, gt=0)
+    dt_rayleigh_fraction: float = Field(default=0.05, gt=0, le=0.4)
     servo_gain_factor: float = Field(default=0.05, gt=0, le=0.5)
-    servo_max_speed_mm_s: float = Field(default=50.0, gt=0)
+    servo_max_speed_mm_s: float = Field(default=100.0, gt=0)
     smoothing_mm: float = Field(default=0.2, ge=0)
     probe_every_steps: int = Field(default=50, ge=1)
     settle_time_s: float = Field(gt=0)
     settle_ke_ratio: float = Field(default=1e-5, gt=0)
-    solid_fraction_guess: float = Field(default=0.6, gt=0.2, lt=0.74)
+    solid_fraction_guess: float = Field(default=0.69, gt=0.2, le=1.2,
+                                        description="solid fraction (Σ sphere volumes / "
+                                                    "volume) under the preparation stress")
+    preparation_height_factor: float = Field(default=1.2, ge=1.0, le=3.0,
+                                             description="specimen height under the "
+                                                         "preparation stress / H")
 
     @field_validator("normal_stresses_kpa")
     @classmethod
@@ -161,6 +169,22 @@ class LoadingPlate(Servo):
             wall.velocity = wall.velocity + f * c.velocity
 
 
+def annulus(r_in: float, r_out: float, z: float, n_segments: int, *, up: bool = True):
+    """A flat ring r_in ≤ ρ ≤ r_out at height z (m), ``n_segments`` around with vertices at
+    angles 2πj/n (those of :func:`~plugdem.geometry.primitives.cylinder`, so it welds to
+    a tube); normal +z if ``up``."""
+    from plugdem.geometry.mesh import TriangleMesh
+
+    ang = 2 * math.pi * np.arange(n_segments) / n_segments
+    ring = lambda r: np.stack([r * np.cos(ang), r * np.sin(ang), np.full(n_segments, z)], 1)
+    v = np.vstack([ring(r_in), ring(r_out)])
+    i = np.arange(n_segments)
+    j = (i + 1) % n_segments
+    f = np.concatenate([np.stack([i, n_segments + i, n_segments + j], 1),
+                        np.stack([i, n_segments + j, j], 1)])
+    return TriangleMesh(v, f if up else f[:, [0, 2, 1]])
+
+
 def _key(s: float) -> str:
     return f"{s:g}"
 
@@ -192,10 +216,12 @@ class DirectShear(Experiment):
                  shear_speed_mm_s: float | None = None, shear_displacement_mm: float = 4.0,
                  bonded: bool = True, bond_stage: str = "consolidated",
                  area_correction: bool = False, consolidation_s: float | None = None,
-                 servo_gain_factor: float = 0.05, servo_max_speed_mm_s: float = 50.0,
+                 preparation_stress_kpa: float = 50.0, dt_rayleigh_fraction: float = 0.05,
+                 servo_gain_factor: float = 0.05, servo_max_speed_mm_s: float = 100.0,
                  smoothing_mm: float = 0.2, probe_every_steps: int = 50,
                  settle_time_s: float | None = None, settle_ke_ratio: float = 1e-5,
-                 solid_fraction_guess: float = 0.6, use_cache: bool = True,
+                 solid_fraction_guess: float = 0.69, preparation_height_factor: float = 1.2,
+                 use_cache: bool = True,
                  threads: int | None = None, **kw):
         super().__init__(**kw)
         given = {"diameter_mm": diameter_mm, "height_mm": height_mm, "n_segments": n_segments,
@@ -209,15 +235,18 @@ class DirectShear(Experiment):
             gap_mm=gap_mm, normal_stresses_kpa=tuple(normal_stresses_kpa),
             shear_displacement_mm=shear_displacement_mm, bonded=bonded, bond_stage=bond_stage,
             area_correction=area_correction, servo_gain_factor=servo_gain_factor,
+            preparation_stress_kpa=preparation_stress_kpa,
+            dt_rayleigh_fraction=dt_rayleigh_fraction,
             servo_max_speed_mm_s=servo_max_speed_mm_s, smoothing_mm=smoothing_mm,
             probe_every_steps=probe_every_steps, settle_ke_ratio=settle_ke_ratio,
-            solid_fraction_guess=solid_fraction_guess, **resolved)
+            solid_fraction_guess=solid_fraction_guess,
+            preparation_height_factor=preparation_height_factor, **resolved)
         if cfg.gap_mm >= cfg.height_mm / 2:
             raise ValueError(f"gap_mm={cfg.gap_mm} must be below half the specimen height "
                              f"({cfg.height_mm / 2} mm)")
-        if cfg.shear_displacement_mm >= cfg.diameter_mm / 2:
-            raise ValueError(f"shear_displacement_mm={cfg.shear_displacement_mm} must be below "
-                             f"the box radius ({cfg.diameter_mm / 2} mm)")
+        if cfg.shear_displacement_mm > cfg.diameter_mm / 4:
+            raise ValueError(f"shear_displacement_mm={cfg.shear_displacement_mm} must be at most "
+                             f"a quarter of the box diameter ({cfg.diameter_mm / 4} mm)")
         for k, v in cfg.model_dump().items():
             setattr(self, k, v)
         self._cfg = cfg
@@ -235,14 +264,24 @@ class DirectShear(Experiment):
 
     # ---------------------------------------------------------------- specimen
     def _geometry(self) -> dict[str, float]:
+        """Lengths (m). ``solid``: sphere volume to insert, enough for a specimen
+        ``preparation_height_factor`` × H high at ``solid_fraction_guess`` (its solid
+        fraction under the preparation stress); ``h_ins``: loose insertion height (solid
+        fraction 0.28); ``ext``: how far the upper ring extends above H to hold it."""
         c = self._cfg
-        return {"R": 0.5e-3 * c.diameter_mm, "H": 1e-3 * c.height_mm, "gap": 1e-3 * c.gap_mm,
-                "R_in": 0.5e-3 * c.diameter_mm * math.cos(math.pi / c.n_segments)}
+        R, H = 0.5e-3 * c.diameter_mm, 1e-3 * c.height_mm
+        r_in = R * math.cos(math.pi / c.n_segments)
+        solid = math.pi * r_in**2 * c.preparation_height_factor * H * c.solid_fraction_guess
+        h_ins = solid / (0.28 * math.pi * r_in**2)
+        d_max = 1e-3 * c.particle_scale * 3.0
+        return {"R": R, "H": H, "gap": 1e-3 * c.gap_mm, "R_in": r_in, "solid": solid,
+                "h_ins": h_ins, "ext": max(h_ins - H, 0.0) + d_max}
 
     def specimen_settings(self, base: dict, pre: dict) -> dict:
-        """What the filled specimen depends on (the specimen-cache key)."""
+        """What the prepared specimen depends on (the specimen-cache key)."""
         c = self._cfg
         return {
+            "builder_version": 4,  # bump when _build changes
             "box_mm": [c.diameter_mm, c.height_mm, c.gap_mm], "n_segments": c.n_segments,
             "particle_scale": c.particle_scale, "substrate_psd": pre["substrate_psd"],
             "materials": {k: pre["materials"][k] for k in (SUBSTRATE, STEEL)},
@@ -251,64 +290,144 @@ class DirectShear(Experiment):
                                          ("substrate-substrate", "substrate-steel")},
             "settle_time_s": c.settle_time_s, "settle_ke_ratio": c.settle_ke_ratio,
             "solid_fraction_guess": c.solid_fraction_guess,
-            "shear_displacement_mm": c.shear_displacement_mm,
+            "preparation_height_factor": c.preparation_height_factor,
+            "preparation_stress_kpa": c.preparation_stress_kpa,
+            "dt_rayleigh_fraction": c.dt_rayleigh_fraction,
+            "servo": [c.servo_gain_factor, c.servo_max_speed_mm_s],
         }
 
-    def _build(self, base: dict, pre: dict, seed: int) -> tuple[Simulation, dict]:
+    def _walls(self, sim: Simulation, psd_d_max: float):
         from plugdem.geometry.primitives import split_shear_box
 
+        c, g = self._cfg, self._geometry()
+        box = split_shear_box(2 * g["R"], g["H"], g["gap"], c.n_segments,
+                              upper_extension=g["ext"])
+        # split_shear_box's rings are sheets of no thickness: without the faces of a real
+        # ring's wall the upper ring's edge squeezes particles out of the specimen on the
+        # trailing side. Flat flanges, wider than any allowed travel (D/4), close the gap.
+        flange = g["R"] + 2 * psd_d_max
+        z_lo, z_up = box.shear_plane_z - 0.5 * g["gap"], box.shear_plane_z + 0.5 * g["gap"]
+        lower = box.lower.merged(annulus(g["R"], g["R"] + flange, z_lo, c.n_segments),
+                                 weld=True)
+        upper = box.upper.merged(annulus(g["R"], g["R"] + flange, z_up, c.n_segments,
+                                         up=False), weld=True)
+        sim.add_mesh(lower, material=STEEL, name="lower_ring")
+        sim.add_mesh(upper, material=STEEL, name="upper_ring")
+        return box
+
+    def _domain(self, d_max: float):
+        g = self._geometry()
+        reach = 2.5 * g["R"] + 4 * d_max  # the flanges and the largest travel (D/4)
+        return ((-reach, -reach, -0.01), (reach, reach, g["H"] + g["ext"] + 0.01))
+
+    def _build(self, base: dict, pre: dict, seed: int) -> tuple[Simulation, dict]:
+        """Fill and settle (at the default time step, under gravity only), then move the
+        settled spheres into a simulation with the test's time step and compact them
+        under the loading plate at ``preparation_stress_kpa``; the plate is then lifted
+        off (removed) and the specimen relaxes."""
         c, g = self._cfg, self._geometry()
         prep = copy.deepcopy(base)
         prep["materials"] = pre["materials"]
         prep["substrate_psd"] = pre["substrate_psd"]
         psd = _scaled_psd(prep, c.particle_scale)
-        solid = math.pi * g["R_in"] ** 2 * g["H"] * c.solid_fraction_guess * 1.1
-        h_ins = solid / (0.28 * math.pi * g["R_in"] ** 2)
-        ext = max(h_ins - g["H"], 0.0) + psd.d_max_m
-        box = split_shear_box(2 * g["R"], g["H"], g["gap"], c.n_segments, upper_extension=ext)
-        top = g["H"] + ext
-        travel = 1e-3 * c.shear_displacement_mm
-        lo = (-g["R"] - 0.01, -g["R"] - 0.01, -0.01)
-        hi = (g["R"] + travel + 0.01, g["R"] + 0.01, top + 0.01)
-        sim = simulation_from(prep, domain=(lo, hi), threads=self._threads)
-        sim.add_mesh(box.lower, material=STEEL, name="lower_ring")
-        sim.add_mesh(box.upper, material=STEEL, name="upper_ring")
-        region = CylinderRegion((0.0, 0.0), g["R_in"] - 1e-5, 0.0, h_ins)
+        domain = self._domain(psd.d_max_m)
+        sim = simulation_from(prep, domain=domain, threads=self._threads)
+        box = self._walls(sim, psd.d_max_m)
+        area_in = math.pi * g["R_in"] ** 2
+        region = CylinderRegion((0.0, 0.0), g["R_in"] - 1e-5, 0.0, g["h_ins"])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a few spheres not fitting is harmless here
             rep = fill(sim, region, psd, material=SUBSTRATE, rng=np.random.default_rng(seed),
-                       solid_volume_m3=solid, strike_off_z=g["H"],
+                       solid_volume_m3=g["solid"],
                        contact_radius_scale=contact_radius_scale(pre, SUBSTRATE),
                        ke_ratio=c.settle_ke_ratio, max_settle_time_s=c.settle_time_s,
                        progress=self.progress)
-        return sim, {"fill": rep.as_dict(), "upper_extension_m": ext,
-                     "shear_plane_z_m": box.shear_plane_z}
+        p = sim.particles
+        loose_h = float(np.max(p.positions[:, 2] + p.radii))
 
-    # ---------------------------------------------------------------- servo
-    def _servo_gain(self, sim: Simulation, pre: dict, sigma_pa: float, every: int) -> dict:
+        # the test's time step: soft Hertz contacts under 50-200 kPa need ≈ 0.05 T_R
+        mat = next(m for m in sim.materials if m.name == SUBSTRATE)
+        t_r = rayleigh_time(float(p.radii.min()), mat.density, mat.G, mat.poisson)
+        test = simulation_from(prep, domain=domain, threads=self._threads,
+                               dt=c.dt_rayleigh_fraction * t_r)
+        self._walls(test, psd.d_max_m)
+        test.add_particles(p.positions, p.radii, material=SUBSTRATE,
+                           contact_radii=p.contact_radii)
+        self._add_plate(test)
+        hold = self._hold(test, c.preparation_stress_kpa * 1e3, max_s=1.0)
+        compacted_h = float(test.walls["plate"].center[2])
+        # the plate stays on (a sudden unloading would throw the top layers off)
+        return test, {"fill": rep.as_dict(), "loose_height_m": loose_h,
+                      "compacted_height_m": compacted_h, "preparation_hold": hold,
+                      "upper_extension_m": g["ext"], "shear_plane_z_m": box.shear_plane_z,
+                      "dt_s": test.dt, "rayleigh_time_s": t_r,
+                      "solid_fraction_loose": g["solid"] / (area_in * loose_h)}
+
+    # ---------------------------------------------------------------- loading
+    def _servo_gain(self, sim: Simulation, sigma_pa: float, every: int) -> dict:
         """Gain (m/(s·N)) = factor / (k Δt_update) with k a Hertz estimate of the
         specimen's normal stiffness: columns of A/d̄² contacts, H/d̄ in series, each
-        k_c = 1.5 F_c/δ_c at F_c = σ d̄² (Servo's stability guidance)."""
+        k_c = 1.5 F_c/δ_c at F_c = σ d̄² (the Servo's stability guidance)."""
         g = self._geometry()
         p = sim.particles
-        r = p.radii[p.materials == SUBSTRATE]
-        d = float(np.mean(2 * r))
+        d = float(np.mean(2 * p.radii[p.materials == SUBSTRATE]))
         mats = {m.name: m for m in sim.materials}
         e_star = effective_youngs_modulus(mats[SUBSTRATE], mats[SUBSTRATE])
-        r_star = d / 4
         f_c = sigma_pa * d * d
-        delta = (f_c / (4 / 3 * e_star * math.sqrt(r_star))) ** (2 / 3)
-        k_c = 1.5 * f_c / delta
-        area = math.pi * g["R"] ** 2
-        k = area / d**2 * k_c * d / g["H"]
+        delta = (f_c / (4 / 3 * e_star * math.sqrt(d / 4))) ** (2 / 3)
+        k = math.pi * g["R"] ** 2 / d**2 * (1.5 * f_c / delta) * d / g["H"]
         gain = self._cfg.servo_gain_factor / (k * every * sim.dt)
         return {"gain_m_per_s_N": gain, "stiffness_estimate_N_m": k,
                 "hertz_overlap_estimate_m": delta}
 
-    # ---------------------------------------------------------------- one normal stress
-    def _shear_one(self, base, pre, seed, sigma_kpa) -> dict[str, Any]:
+    def _plate_motion(self, sim, sigma_pa, carriage=None, every: int = 25) -> LoadingPlate:
+        g = self._geometry()
+        gain = self._servo_gain(sim, sigma_pa, every)["gain_m_per_s_N"]
+        return LoadingPlate(direction=[0, 0, -1], stress=sigma_pa, area=math.pi * g["R"] ** 2,
+                            gain=gain, max_speed=self._cfg.servo_max_speed_mm_s * 1e-3,
+                            every=every, carriage=carriage)
+
+    def _add_plate(self, sim: Simulation) -> None:
+        """The loading plate: a steel disk just above the highest sphere, its radius a
+        quarter of the smallest diameter short of the ring's inscribed radius."""
         from plugdem.geometry.primitives import platen
 
+        c, g = self._cfg, self._geometry()
+        p = sim.particles
+        r = p.radii[p.materials == SUBSTRATE]
+        d_min = float(2 * r.min())
+        z_top = float(np.max(p.positions[p.materials == SUBSTRATE, 2] + r))
+        sim.add_mesh(platen([0.0, 0.0, z_top + 0.2 * d_min], [0, 0, -1],
+                            radius=g["R_in"] - 0.25 * d_min, n_segments=c.n_segments),
+                     material=STEEL, name="plate")
+
+    def _hold(self, sim: Simulation, sigma_pa: float, *, max_s: float, vtk=None) -> dict:
+        """Hold σ A on the loading plate with the servo until the load has stayed within
+        2 % of the target for 10 ms with the plate nearly still (< 1 mm/s), or ``max_s``
+        passed. Returns the servo's tracking figures over the last 10 ms."""
+        servo = self._plate_motion(sim, sigma_pa)
+        sim.set_motion("plate", servo)
+        t0 = sim.time
+        window = 0.01
+
+        def held(s: Simulation) -> bool:
+            h = servo.history
+            recent = h["time"] >= s.time - window
+            if s.time - t0 < 2 * window or not recent.any():
+                return False
+            ok = np.abs(h["error"][recent]) <= 0.02 * servo.target_force
+            return bool(np.all(ok) and np.all(np.abs(h["velocity"][recent]) < 1e-3))
+
+        check = max(1, int(round(0.002 / sim.dt)))
+        sim.run(duration=max_s, until=held, check_every=check, vtk=vtk,
+                progress=self.progress)
+        track = servo.tracking_error(since=sim.time - window)
+        track["held"] = bool(held(sim))
+        track["time_s"] = sim.time - t0
+        return track
+
+    # ---------------------------------------------------------------- one normal stress
+    def _shear_one(self, base, pre, seed, sigma_kpa) -> dict[str, Any]:
         c, g = self._cfg, self._geometry()
         t0 = time.perf_counter()
         sim, build_info, hit = cached("direct-shear", self.specimen_settings(base, pre), seed,
@@ -321,62 +440,46 @@ class DirectShear(Experiment):
         n_bonds = 0
         if c.bonded and c.bond_stage == "filled":
             n_bonds = bond_by_contact_radius(sim)
-
         p = sim.particles
         sub = p.materials == SUBSTRATE
         r = p.radii[sub]
-        d_mean, d_min = float(np.mean(2 * r)), float(2 * r.min())
-        z_top = float(np.max(p.positions[sub, 2] + r))
-        plate_r = g["R_in"] - 0.25 * d_min
-        sim.add_mesh(platen([0.0, 0.0, z_top + 0.2 * d_min], [0, 0, -1], radius=plate_r,
-                            n_segments=c.n_segments), material=STEEL, name="plate")
-        area = math.pi * g["R"] ** 2
+        d_mean = float(np.mean(2 * r))
         sigma = sigma_kpa * 1e3
-        every = 10
-        servo_info = self._servo_gain(sim, pre, sigma, every)
         vtk = None
         if self.vtk:
             from plugdem.io.vtk import VTKSeries
 
             vtk = VTKSeries(os.path.join(self.out_dir, f"vtk_direct_shear_{_key(sigma_kpa)}"),
                             "direct_shear")
-
-        def plate_motion(carriage=None):
-            return LoadingPlate(direction=[0, 0, -1], stress=sigma, area=area,
-                                gain=servo_info["gain_m_per_s_N"],
-                                max_speed=c.servo_max_speed_mm_s * 1e-3, every=every,
-                                carriage=carriage)
-
-        servo = plate_motion()
-        sim.set_motion("plate", servo)
-        sim.run(duration=c.consolidation_s, vtk=vtk, progress=self.progress)
-        consolidation = servo.tracking_error(since=sim.time - 0.25 * c.consolidation_s)
+        t_cons = time.perf_counter()
+        consolidation = self._hold(sim, sigma, max_s=c.consolidation_s, vtk=vtk)
+        consolidation["wall_s"] = time.perf_counter() - t_cons
         plate = sim.walls["plate"]
         h_cons = float(plate.center[2])
         if c.bonded and c.bond_stage == "consolidated":
             n_bonds = bond_by_contact_radius(sim)
         shear_plane = g["H"] / 2
-        d_max = float(2 * r.max())
-        if h_cons < shear_plane + d_max:
+        if h_cons < shear_plane + 2 * d_mean:
             raise RuntimeError(
                 f"direct_shear: the consolidated specimen is {h_cons * 1e3:.2f} mm high, less "
-                f"than one largest particle ({d_max * 1e3:.2f} mm) above the shear plane "
-                f"({shear_plane * 1e3:.2f} mm); use a taller box or a lower normal stress")
+                f"than two mean diameters ({2 * d_mean * 1e3:.2f} mm) above the shear plane "
+                f"({shear_plane * 1e3:.2f} mm) at σ_n = {sigma_kpa:g} kPa; use a larger "
+                "preparation_height_factor (more material) or a lower normal stress")
 
         # shear
         v = c.shear_speed_mm_s * 1e-3
         travel = c.shear_displacement_mm * 1e-3
         t_start = sim.time
         ramp = 0.01 * travel / v
-        ring_motion = Translate([v, 0, 0], start=t_start, ramp=ramp, distance=travel, every=every)
+        ring_motion = Translate([v, 0, 0], start=t_start, ramp=ramp, distance=travel, every=25)
         sim.set_motion("upper_ring", ring_motion)
-        servo = plate_motion(carriage=ring_motion)
+        servo = self._plate_motion(sim, sigma, carriage=ring_motion)
         sim.set_motion("plate", servo)
         ring, lower = sim.walls["upper_ring"], sim.walls["lower_ring"]
         x_ring0 = float(ring.center[0])
         rec: dict[str, list] = {k: [] for k in ("time_s", "displacement_m", "ring_fx_n",
                                                 "plate_fx_n", "lower_fx_n", "normal_n",
-                                                "plate_z_m")}
+                                                "plate_z_m", "kinetic_energy_j")}
 
         def probe(s: Simulation) -> None:
             rec["time_s"].append(s.time - t_start)
@@ -386,6 +489,7 @@ class DirectShear(Experiment):
             rec["lower_fx_n"].append(float(lower.force[0]))
             rec["normal_n"].append(float(plate.force[2]))
             rec["plate_z_m"].append(float(plate.center[2]))
+            rec["kinetic_energy_j"].append(s.kinetic_energy())
 
         probe(sim)
         t_wall = time.perf_counter()
@@ -393,7 +497,15 @@ class DirectShear(Experiment):
                 vtk=vtk, progress=self.progress)
         shear_wall_s = time.perf_counter() - t_wall
         cv = {k: np.asarray(val, float) for k, val in rec.items()}
+        mass = float(np.sum(p.masses[sub]))
+        ke_max = float(cv["kinetic_energy_j"].max()) / (mass * v**2 / 2)
+        if ke_max > 1e3:
+            raise RuntimeError(
+                f"direct_shear: kinetic energy during shear reached {ke_max:.3g} × ½ M v² of "
+                f"the upper ring's speed at σ_n = {sigma_kpa:g} kPa: the integration is "
+                f"unstable; lower dt_rayleigh_fraction (now {c.dt_rayleigh_fraction:g})")
         disp = cv["displacement_m"]
+        area = math.pi * g["R"] ** 2
         a = overlap_area_m2(g["R"], disp) if c.area_correction else np.full(disp.shape, area)
         tau = -(cv["ring_fx_n"] + cv["plate_fx_n"]) / a
         sig = cv["normal_n"] / a
@@ -419,11 +531,11 @@ class DirectShear(Experiment):
                 "particles": int(sub.sum()), "bonds": n_bonds,
                 "bonds_broken": int(sim.bonds.n_broken) if n_bonds else 0,
                 "mean_diameter_m": d_mean, "dt_s": sim.dt,
-                "consolidated_height_m": h_cons,
-                "consolidation_tracking": consolidation,
+                "consolidated_height_m": h_cons, "consolidation": consolidation,
                 "shear_normal_stress_mean_rel_error": float(
                     np.mean(np.abs(sig[moving] - sigma)) / sigma) if moving.any() else math.nan,
-                "servo": servo_info, "inertial_number": inertial,
+                "servo": self._servo_gain(sim, sigma, 25), "inertial_number": inertial,
+                "kinetic_energy_max_rel": ke_max,
                 "specimen_from_cache": hit, "specimen_build_wall_s": build_s,
                 "shear_wall_s": shear_wall_s, "build": build_info,
                 "smoothing_window_samples": window,

@@ -150,6 +150,9 @@ def plot_pile(positions, radii, angle: PileAngle, path, *, floor_z: float = 0.0,
     ax.set_title(f"{title}: {angle.angle_deg:.2f}° ± {angle.std_deg:.2f}° "
                  f"(mean ± sd over {len(angle.sector_angles_deg)} sectors)")
     fig.tight_layout()
+    from pathlib import Path
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     plt.close(fig)
     return str(path)

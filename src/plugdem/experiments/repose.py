@@ -11,7 +11,8 @@
 
 Rest: kinetic energy / (Σ m g d̄) < ``rest_ke_ratio`` (checked every 5 ms), or
 ``max_rest_time_s``. Angle: :func:`plugdem.experiments.pile.measure_repose_angle`.
-The filled funnel/tube is a preparation cached per geometry and seed with the
+The tray is a square steel plate of side ``tray_diameter``; spheres that roll off its
+edge leave the domain and are removed (counted in the result). The filled funnel/tube is a preparation cached per geometry and seed with the
 preparation parameters (the preset's), and the parameters under calibration are applied
 when the outlet opens or the tube lifts. ``quick`` uses fewer particles (and smaller
 geometry) — see ``QUICK`` and ``STANDARD``.
@@ -38,6 +39,8 @@ from plugdem.presets import (
     load_preset,
     simulation_from,
 )
+
+RECIPE_VERSION = 2  # bump when the preparation changes: cached specimens are then rebuilt
 
 STANDARD = {"funnel": dict(n_particles=20000, funnel_top_diameter=0.06,
                            funnel_outlet_diameter=0.012, funnel_height=0.04, drop_height=0.03,
@@ -95,7 +98,7 @@ class Repose(Experiment):
     # ------------------------------------------------------------------ preparation
     def _prepare(self, seed: int):
         pre = load_preset(self.preset) if isinstance(self.preset, str) else self.preset
-        settings = {"method": self.method, "geometry": self.geometry,
+        settings = {"recipe": RECIPE_VERSION, "method": self.method, "geometry": self.geometry,
                     "materials": pre["materials"], "psd": pre["substrate_psd"],
                     "prep_interactions": pre["interactions"]}
         build = self._build_funnel if self.method == "funnel" else self._build_cylinder
@@ -115,8 +118,10 @@ class Repose(Experiment):
         h_ins = vol / (0.3 * math.pi * rc**2)
         tray = g["tray_diameter"] / 2
         sim = simulation_from(pre, domain=((-tray - 0.01, -tray - 0.01, -0.01),
-                                           (tray + 0.01, tray + 0.01, 2 * h_ins + 0.05)))
-        sim.add_plane([0, 0, 0], [0, 0, 1], material="steel", name="tray")
+                                           (tray + 0.01, tray + 0.01, 2 * h_ins + 0.05)),
+                              on_escape="remove")
+        sim.add_rectangle((0, 0, 0), (0, 0, 1), 2 * tray, 2 * tray, material="steel",
+                          name="tray")
         sim.add_mesh(cylinder((0, 0, 0), rc, h_ins * 1.05 + 0.005, n_segments=48),
                      material="steel", name="tube")
         rep = fill(sim, CylinderRegion((0, 0), rc, 0.0, h_ins), psd, material="substrate",
@@ -141,8 +146,10 @@ class Repose(Experiment):
         h_ins = vol / (0.3 * math.pi * r_ins**2)
         top = z0 + hf + h_ins + 0.01
         sim = simulation_from(pre, domain=((-tray - 0.01, -tray - 0.01, -0.01),
-                                           (tray + 0.01, tray + 0.01, top + 0.02)))
-        sim.add_plane([0, 0, 0], [0, 0, 1], material="steel", name="tray")
+                                           (tray + 0.01, tray + 0.01, top + 0.02)),
+                              on_escape="remove")
+        sim.add_rectangle((0, 0, 0), (0, 0, 1), 2 * tray, 2 * tray, material="steel",
+                          name="tray")
         sim.add_mesh(funnel(r_top, r_out, hf, n_segments=48, outlet_center=(0, 0, z0)),
                      material="steel", name="funnel")
         sim.add_rectangle((0, 0, z0), (0, 0, 1), 2.2 * r_out, 2.2 * r_out, material="steel",
@@ -199,6 +206,7 @@ class Repose(Experiment):
             "pile_height_mm": Response(angle.height_m * 1e3, "mm", "apex height")},
             curves=curves,
             info={"prep": info, "rest": rest.as_dict(), "particles_on_tray": int(len(r)),
+                  "particles_lost_off_tray": len(sim.removed_ids),
                   "sector_angles_deg": angle.sector_angles_deg,
                   "test_time_s": sim.time - t_start, "steps": sim.step_count,
                   "method": self.method})

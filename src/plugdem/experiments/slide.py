@@ -289,6 +289,7 @@ class Slide(Experiment):
         """What the filled bed depends on (the specimen-cache key)."""
         c = self._cfg
         return {
+            "builder_version": 1,  # bump when _build changes
             "bed_mm": [c.bed_length_mm, c.bed_width_mm, c.bed_height_mm],
             "downslope_margin_mm": c.downslope_margin_mm, "max_angle_deg": c.max_angle_deg,
             "particle_scale": c.particle_scale, "substrate_psd": pre["substrate_psd"],
@@ -330,7 +331,7 @@ class Slide(Experiment):
 
     # ---------------------------------------------------------------- run
     def _run(self, params: dict[str, float], seed: int) -> Result:
-        c, g = self._cfg, self._geometry()
+        c = self._cfg
         base, pre = run_preset(self.preset, params)
         t0 = time.perf_counter()
         key = self.specimen_settings(base, pre)
