@@ -20,9 +20,12 @@ def refresh() -> None:
     h = hashlib.sha1()
     for p in files:
         try:
-            h.update(p.read_bytes())
+            data = p.read_bytes()
         except OSError:
             return
+        if b"@njit" in data:  # only modules with compiled kernels matter
+            h.update(p.name.encode())
+            h.update(data)
     digest = h.hexdigest()
     stamp = root / "engine" / "__pycache__" / "kernels.sha1"
     try:

@@ -40,6 +40,28 @@ def _scaled_psd(psd: DiscretePSD, scale: float) -> DiscretePSD:
     return DiscretePSD(np.asarray(psd.diameters_m) * scale, psd.target_mass_fractions)
 
 
+#: the preset's [root] keys (study symbols in m) → RootArchitecture fields
+_ROOT_KEYS = {"taproot_top_diameter": "taproot_top_diameter_m",
+              "taproot_tip_diameter": "taproot_tip_diameter_m",
+              "node_depth": "node_depth_m",
+              "taproot_below_node": "taproot_length_below_node_m",
+              "spread_width": "spread_width_m",
+              "fibrous_diameter": "fibrous_diameter_m",
+              "fibrous_length": "fibrous_length_m"}
+
+
+def root_architecture(root: dict):
+    """The :class:`~plugdem.build.root.RootArchitecture` of a preset's ``[root]`` table.
+
+    Accepts the preset's names (``taproot_top_diameter``, ``node_depth``,
+    ``taproot_below_node``, ``spread_width``, ``fibrous_diameter``, m) and the
+    architecture's own field names (``*_m``, ``n_fibrous``, ``fibrous_inclination_deg``…).
+    """
+    from plugdem.build.root import RootArchitecture
+
+    return RootArchitecture(**{_ROOT_KEYS.get(k, k): v for k, v in root.items()})
+
+
 def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_scale: float = 2.5,
                   root_mode: str = "packed", root_sphere_diameter: float = 1e-3,
                   fill_excess: float = 0.25, remove_cell: bool = True) -> dict:
@@ -54,7 +76,7 @@ def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_sc
 def build_plug(settings: dict, seed: int = 0, progress: bool | None = None
                ) -> tuple[Simulation, dict]:
     """Build the composite from ``plug_settings(...)``; returns (sim, info)."""
-    from plugdem.build.root import RootArchitecture, build_root
+    from plugdem.build.root import build_root
     from plugdem.geometry.primitives import truncated_pyramid
 
     t0 = time.perf_counter()
@@ -66,7 +88,7 @@ def build_plug(settings: dict, seed: int = 0, progress: bool | None = None
     psd = _scaled_psd(substrate_psd(pre), scale)
 
     # root, crown at the cell top, on the axis
-    arch = RootArchitecture(**pre["root"])
+    arch = root_architecture(pre["root"])
     root = build_root(arch, mode=settings["root_mode"],
                       sphere_diameter=settings["root_sphere_diameter"] * scale, seed=seed,
                       origin=(0.0, 0.0, depth))

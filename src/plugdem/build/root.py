@@ -20,33 +20,49 @@ Geometry (SI units, m; ``origin`` is the crown, z up):
 Filling (:func:`build_root`):
 
 * ``"packed"`` (default): spheres of about ``sphere_diameter`` s in cross-sections
-  (layers) along each segment. Each layer is the largest of three hexagonal patterns
+  (layers) along each segment. A layer is the largest of three hexagonal patterns
   (triangular lattice of spacing s centred on a lattice point, on a bond midpoint or on
-  a triangle centre) whose centres lie within the local radius less the sphere's own
-  reach, at least one sphere on the axis; each layer sits at the smallest spacing that
-  keeps it clear of the one before (so the closest pair touches). The taproot's top
-  layer touches the crown plane and its bottom layer the tip plane: to fit both ends,
-  the sphere diameter of each segment is the largest value ≤ s for which the layers fill
-  the segment exactly (a few % smaller; recorded in ``info``). A fibrous root runs from
-  its tip to the layer that touches the spheres already placed (the taproot); with
-  d_f = s its layers are single spheres, a chain. No two spheres overlap by more than
-  ``OVERLAP_TOLERANCE_REL`` × s and each lies inside its segment's volume to within
-  ``INSIDE_TOLERANCE_REL`` × s.
-* ``"chain"``: one sphere per cross-section along each segment, with the local root
-  diameter (taproot spheres: 2 R(t) at the sphere's centre; fibrous: d_f). The taproot's
-  top sphere touches the crown plane, its bottom sphere the tip plane; consecutive
-  spheres touch or overlap by the smallest uniform fraction that fits both ends (stated
-  in ``info["max_overlap_fraction"]``; such overlaps push through the Hertz contact).
+  a triangle centre) whose centres lie within the local radius less the sphere's reach;
+  at least one sphere, on the axis. Each layer sits at the smallest spacing that keeps
+  it clear of the one before, √(1 − δ²) s for the closest lateral offset δ s, so that
+  pair touches. *Taproot:* from the top layer (touching the crown plane) down; its
+  sphere diameter is the largest in [0.85 s, s] for which the bottom layer touches the
+  tip plane exactly. *Fibrous root:* from one sphere at the pole of its tip cap inwards,
+  narrowing to smaller patterns where it meets the spheres already there (the taproot),
+  closed by one sphere that touches them; its diameter is the largest in [0.85, 1] × the
+  pattern's diameter for which that holds (else the junction keeps a gap, reported in
+  ``info["fibrous_junction_gaps_m"]``). With d_f = s a fibrous root is a chain. No two
+  spheres overlap by more than ``OVERLAP_TOLERANCE_REL`` × s and each lies inside its
+  segment's volume to within ``INSIDE_TOLERANCE_REL`` × s.
+* ``"chain"``: one sphere per cross-section along each segment, of the local root
+  diameter scaled by λ ≤ 1 so that touching spheres fit both ends exactly (taproot:
+  radius λ R(t) at the sphere's centre t, λ in ``info["taproot_diameter_scale"]``;
+  fibrous roots: a chain of λ d_f as in packed mode). Consecutive spheres touch; none
+  overlap (an overlap would push through the Hertz contact against the bond).
 
 Bonds: every pair whose surfaces are within ``bond_gap_fraction`` × the smaller sphere
 diameter (default 0.05), along and across the skeleton; in chain mode every
 consecutive pair; and at each fibrous root's junction its innermost sphere and the
-sphere it touches. The bond graph is one connected piece (checked).
+sphere it touches. The bond graph is one connected piece (checked). Fibrous roots so
+crowded that one meets another before the taproot are bonded to it, with a warning.
+
+Example:
+    >>> root = build_root()
+    >>> print(root.report())  # doctest: +NORMALIZE_WHITESPACE
+    packed root: 285 spheres (213 taproot, 72 fibrous), 690 bonds
+    dim   given mm  measured mm  diff mm
+    D        5.000        4.555   -0.445
+    d        2.000        1.978   -0.022
+    L1      10.000       10.000   +0.000
+    L2      16.000       16.000   +0.000
+    L3      23.000       23.000   -0.000
+    d_f      1.000        0.959   -0.041
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from functools import cache, lru_cache
 from typing import Literal
@@ -271,9 +287,11 @@ def build_skeleton(arch: RootArchitecture | None = None, seed=0,
         spread = 2.0 * ell * math.cos(theta) * math.sin(half_gap) + 2.0 * r_f
     else:
         spread = float(arch.spread_width_m)
-        if math.sin(half_gap) < 1e-6:
-            raise ValueError(f"fibrous azimuths {az.tolist()} coincide: the spread L3 cannot "
-                             "set the fibrous length; spread them or give fibrous_length_m")
+        if half_gap < math.radians(30.0):
+            raise ValueError(
+                f"the fibrous azimuths {np.round(az, 3).tolist()}° span only "
+                f"{math.degrees(2 * half_gap):.3g}°: the spread L3 cannot set the fibrous "
+                "length (allowed: a widest angle ≥ 60°); spread them or give fibrous_length_m")
         ell = (spread - 2.0 * r_f) / (2.0 * math.cos(theta) * math.sin(half_gap))
     a = np.radians(az)
     u = np.column_stack([math.cos(theta) * np.cos(a), math.cos(theta) * np.sin(a),
@@ -494,9 +512,9 @@ def _fibrous_layers(node, u, ell, r_f, s0, x, r):
     w = x - node
     along = np.clip(w @ u, 0.0, ell)
     near = np.flatnonzero(np.linalg.norm(w - along[:, None] * u, axis=1) < r + r_f + 1e-9 * s0)
+    if len(near) == 0:  # the axis runs out through a hole in the packing: bond the nearest
+        near = np.array([int(np.argmin(np.linalg.norm(w, axis=1)))])
     x, r = x[near], r[near]
-    if len(near) == 0:
-        x, r = np.full((1, 3), np.inf), np.zeros(1)
     h_min = math.sqrt(2.0 / 3.0)  # the smallest spacing of two hexagonal layers
 
     def a_at(t, s):  # room for centres off the axis at t (units of s)
@@ -506,11 +524,11 @@ def _fibrous_layers(node, u, ell, r_f, s0, x, r):
     def lateral(p, s):
         return s * (p[:, :1] * e1 + p[:, 1:] * e2)
 
-    s = s_cap
-    t = ell + r_f - 0.5 * s
     def clear_at(key, s):  # the smallest t at which a layer ``key`` is clear of (x, r)
         return max(0.0, _contact_t(node + lateral(_pattern(key), s), u, 0.5 * s, x, r)[0])
 
+    s = s_cap
+    t = ell + r_f - 0.5 * s
     keys, facs = [_pattern_key(a_at(t, s))], [0.0]
     while True:
         # the pattern that fits the root here, or near the junction the largest smaller
@@ -553,11 +571,16 @@ def _fibrous_layers(node, u, ell, r_f, s0, x, r):
     pats = [_pattern(k) for k in keys]
     ts = ell + r_f - 0.5 * s - s * np.cumsum(facs)
     t_c, partner, which = _contact_t(node + lateral(pats[-1], s), u, 0.5 * s, x, r)
+    if not math.isfinite(t_c):  # touches nothing: the junction bond goes to the nearest
+        inner = node + ts[-1] * u + lateral(pats[-1], s)
+        dist = np.linalg.norm(inner[:, None, :] - x[None, :, :], axis=2)
+        which, partner = np.unravel_index(int(np.argmin(dist)), dist.shape)
+        t_c = -np.inf
     pos = np.vstack([node + ts[k] * u + lateral(pats[k], s) for k in range(len(pats) - 1, -1, -1)])
     per_layer = [len(p) for p in pats[::-1]]  # innermost first, pole last
     # the junction: the innermost layer's sphere ``which`` touches sphere ``partner``
     return pos, np.full(len(pos), 0.5 * s), np.repeat(np.arange(len(pats)), per_layer), \
-        (which, int(near[partner])), s, max(0.0, float(ts[-1] - t_c))
+        (int(which), int(near[partner])), s, float(min(max(0.0, ts[-1] - t_c), ell))
 
 
 def _chain_taproot(arch: RootArchitecture):
@@ -829,7 +852,7 @@ def build_root(arch: RootArchitecture | None = None,
     Example:
         >>> root = build_root()
         >>> root.n_spheres, root.n_bonds
-        (505, 2128)
+        (285, 690)
     """
     arch = RootArchitecture() if arch is None else arch
     if mode not in ("packed", "chain"):
@@ -871,6 +894,13 @@ def build_root(arch: RootArchitecture | None = None,
     # chain mode: one sphere of the fibrous diameter per cross-section (a touching chain)
     s_fib = min(sphere_diameter, 2.0 * r_f) if mode == "packed" else 2.0 * r_f
     fib_s, fib_gap = [], []
+
+    def kind_of(i):
+        return np.concatenate(kind_parts)[i]
+
+    def seg_of(i):
+        return np.concatenate(seg_parts)[i]
+
     for f, u in enumerate(sk.fibrous_directions):
         x_all, r_all = np.vstack(x_parts), np.concatenate(r_parts)
         base = len(r_all)
@@ -879,6 +909,11 @@ def build_root(arch: RootArchitecture | None = None,
         fib_s.append(s_f)
         fib_gap.append(gap)
         extra.append((base + which, partner))
+        if kind_of(partner) != TAPROOT:
+            warnings.warn(
+                f"fibrous root {f} meets fibrous root {int(seg_of(partner)) - 2} before the "
+                "taproot (the roots are crowded at the growth node); it is bonded to it",
+                stacklevel=2)
         if mode == "chain":
             extra += [(base + k, base + k + 1) for k in range(len(pos) - 1)]
         x_parts.append(pos)

@@ -66,6 +66,8 @@ class SimulationError(RuntimeError):
         self.checkpoint = checkpoint
 
 
+SMALL_SYSTEM = 2000  # particles: below this a simulation with threads=None runs on one thread
+
 _CAUSES = {I.STATUS_NAN: "nan", I.STATUS_ESCAPE: "escape", I.STATUS_SPEED: "speed"}
 
 
@@ -86,7 +88,8 @@ class Simulation:
             removed, ``on_escape="remove"``). ``None`` → the bounding box of particles
             and bounded walls at the first run, enlarged by half its size on each side.
         max_speed: a particle faster than this (m/s) stops the run as unstable.
-        threads: numba threads for this simulation (``None``: numba's default).
+        threads: numba threads for this simulation (``None``: all cores, or one for fewer
+            than ``SMALL_SYSTEM`` particles, where waking threads costs more than it saves).
         wall_record_every: steps between samples of each wall's history.
         failure_dir: where the state is written when a run fails (default: a
             ``plugdem-failures`` folder in the system temp dir).
@@ -840,6 +843,11 @@ class Simulation:
         """Run up to n_steps compiled steps, handling rebuilds and failures."""
         if self.threads is not None:
             numba.set_num_threads(self.threads)
+        else:
+            # below a few thousand particles the cost of waking threads for every parallel
+            # region exceeds the work shared (results are thread-count independent)
+            numba.set_num_threads(1 if len(self._state) < SMALL_SYSTEM else
+                                  numba.config.NUMBA_NUM_THREADS)
         done = 0
         while done < n_steps:
             if len(self._state) == 0:

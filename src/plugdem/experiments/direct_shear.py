@@ -82,10 +82,12 @@ STUDY_NORMAL_STRESSES_KPA = (50.0, 100.0, 150.0, 200.0)
 
 #: ``quick``: a smaller box of coarser particles sheared faster (tests, demos);
 #: ``standard``: the study's apparatus and rate
-QUICK = {"diameter_mm": 28.0, "height_mm": 14.0, "n_segments": 32, "particle_scale": 2.0,
-         "shear_speed_mm_s": 100.0, "consolidation_s": 0.15, "settle_time_s": 0.3}
+QUICK = {"diameter_mm": 24.0, "height_mm": 12.0, "n_segments": 32, "particle_scale": 2.0,
+         "shear_speed_mm_s": 100.0, "consolidation_s": 0.15, "settle_time_s": 0.3,
+         "servo_max_speed_mm_s": 100.0}
 STANDARD = {"diameter_mm": 61.8, "height_mm": 20.0, "n_segments": 48, "particle_scale": 1.0,
-            "shear_speed_mm_s": 1.0, "consolidation_s": 0.2, "settle_time_s": 1.0}
+            "shear_speed_mm_s": 1.0, "consolidation_s": 0.3, "settle_time_s": 1.0,
+            "servo_max_speed_mm_s": 100.0}
 
 
 class DirectShearSettings(BaseModel):
@@ -108,7 +110,7 @@ class DirectShearSettings(BaseModel):
     preparation_stress_kpa: float = Field(default=50.0, gt=0)
     dt_rayleigh_fraction: float = Field(default=0.05, gt=0, le=0.4)
     servo_gain_factor: float = Field(default=0.05, gt=0, le=0.5)
-    servo_max_speed_mm_s: float = Field(default=100.0, gt=0)
+    servo_max_speed_mm_s: float = Field(gt=0)
     smoothing_mm: float = Field(default=0.2, ge=0)
     probe_every_steps: int = Field(default=50, ge=1)
     settle_time_s: float = Field(gt=0)
@@ -217,7 +219,7 @@ class DirectShear(Experiment):
                  bonded: bool = True, bond_stage: str = "consolidated",
                  area_correction: bool = False, consolidation_s: float | None = None,
                  preparation_stress_kpa: float = 50.0, dt_rayleigh_fraction: float = 0.05,
-                 servo_gain_factor: float = 0.05, servo_max_speed_mm_s: float = 100.0,
+                 servo_gain_factor: float = 0.05, servo_max_speed_mm_s: float | None = None,
                  smoothing_mm: float = 0.2, probe_every_steps: int = 50,
                  settle_time_s: float | None = None, settle_ke_ratio: float = 1e-5,
                  solid_fraction_guess: float = 0.69, preparation_height_factor: float = 1.2,
@@ -226,7 +228,8 @@ class DirectShear(Experiment):
         super().__init__(**kw)
         given = {"diameter_mm": diameter_mm, "height_mm": height_mm, "n_segments": n_segments,
                  "particle_scale": particle_scale, "shear_speed_mm_s": shear_speed_mm_s,
-                 "consolidation_s": consolidation_s, "settle_time_s": settle_time_s}
+                 "consolidation_s": consolidation_s, "settle_time_s": settle_time_s,
+                 "servo_max_speed_mm_s": servo_max_speed_mm_s}
         defaults = QUICK if self.quick else STANDARD
         resolved = {k: (defaults[k] if v is None else v) for k, v in given.items()}
         if isinstance(normal_stresses_kpa, int | float):
@@ -237,7 +240,7 @@ class DirectShear(Experiment):
             area_correction=area_correction, servo_gain_factor=servo_gain_factor,
             preparation_stress_kpa=preparation_stress_kpa,
             dt_rayleigh_fraction=dt_rayleigh_fraction,
-            servo_max_speed_mm_s=servo_max_speed_mm_s, smoothing_mm=smoothing_mm,
+            smoothing_mm=smoothing_mm,
             probe_every_steps=probe_every_steps, settle_ke_ratio=settle_ke_ratio,
             solid_fraction_guess=solid_fraction_guess,
             preparation_height_factor=preparation_height_factor, **resolved)
@@ -281,7 +284,7 @@ class DirectShear(Experiment):
         """What the prepared specimen depends on (the specimen-cache key)."""
         c = self._cfg
         return {
-            "builder_version": 4,  # bump when _build changes
+            "builder_version": 8,  # bump when _build changes
             "box_mm": [c.diameter_mm, c.height_mm, c.gap_mm], "n_segments": c.n_segments,
             "particle_scale": c.particle_scale, "substrate_psd": pre["substrate_psd"],
             "materials": {k: pre["materials"][k] for k in (SUBSTRATE, STEEL)},
@@ -297,20 +300,25 @@ class DirectShear(Experiment):
         }
 
     def _walls(self, sim: Simulation, psd_d_max: float):
-        from plugdem.geometry.primitives import split_shear_box
+        """The box: a steel floor (plane z = 0), the lower and upper rings (one row of
+        tall facets each — flat faces are exact, and far fewer particle–triangle
+        candidates than square cells: 0.60 → 0.40 ms per step in the quick box) with
+        flanges, from :func:`~plugdem.geometry.primitives.split_shear_box`'s geometry."""
+        from plugdem.geometry.primitives import cylinder, split_shear_box
 
         c, g = self._cfg, self._geometry()
         box = split_shear_box(2 * g["R"], g["H"], g["gap"], c.n_segments,
-                              upper_extension=g["ext"])
+                              upper_extension=g["ext"], n_height=self._n_height)
+        z_lo, z_up = box.shear_plane_z - 0.5 * g["gap"], box.shear_plane_z + 0.5 * g["gap"]
         # split_shear_box's rings are sheets of no thickness: without the faces of a real
         # ring's wall the upper ring's edge squeezes particles out of the specimen on the
         # trailing side. Flat flanges, wider than any allowed travel (D/4), close the gap.
         flange = g["R"] + 2 * psd_d_max
-        z_lo, z_up = box.shear_plane_z - 0.5 * g["gap"], box.shear_plane_z + 0.5 * g["gap"]
-        lower = box.lower.merged(annulus(g["R"], g["R"] + flange, z_lo, c.n_segments),
-                                 weld=True)
+        lower = cylinder([0, 0, 0], g["R"], z_lo, c.n_segments, n_height=self._n_height).merged(
+            annulus(g["R"], g["R"] + flange, z_lo, c.n_segments), weld=True)
         upper = box.upper.merged(annulus(g["R"], g["R"] + flange, z_up, c.n_segments,
                                          up=False), weld=True)
+        sim.add_plane([0, 0, 0], [0, 0, 1], material=STEEL, name="floor")
         sim.add_mesh(lower, material=STEEL, name="lower_ring")
         sim.add_mesh(upper, material=STEEL, name="upper_ring")
         return box
@@ -388,27 +396,37 @@ class DirectShear(Experiment):
                             every=every, carriage=carriage)
 
     def _add_plate(self, sim: Simulation) -> None:
-        """The loading plate: a steel disk just above the highest sphere, its radius a
-        quarter of the smallest diameter short of the ring's inscribed radius."""
+        """The loading plate: a triangulated steel disk just above the highest sphere,
+        its radius a quarter of the smallest diameter short of the ring's inscribed
+        radius (the gap is too narrow for any sphere).
+
+        Two alternatives failed on the soft substrate (G = 1 MPa takes overlaps of a
+        sizeable fraction of a radius at 50 kPa): a plane (or rectangle) spanning the
+        ring wedges the spheres in the corner it makes with the ring until one is pushed
+        out through the ring's sheet; a two-sided rectangle also lets a sphere whose
+        centre reached it through."""
         from plugdem.geometry.primitives import platen
 
         c, g = self._cfg, self._geometry()
         p = sim.particles
-        r = p.radii[p.materials == SUBSTRATE]
+        sub = p.materials == SUBSTRATE
+        r = p.radii[sub]
         d_min = float(2 * r.min())
-        z_top = float(np.max(p.positions[p.materials == SUBSTRATE, 2] + r))
+        z_top = float(np.max(p.positions[sub, 2] + r))
         sim.add_mesh(platen([0.0, 0.0, z_top + 0.2 * d_min], [0, 0, -1],
                             radius=g["R_in"] - 0.25 * d_min, n_segments=c.n_segments),
                      material=STEEL, name="plate")
 
     def _hold(self, sim: Simulation, sigma_pa: float, *, max_s: float, vtk=None) -> dict:
-        """Hold σ A on the loading plate with the servo until the load has stayed within
-        2 % of the target for 10 ms with the plate nearly still (< 1 mm/s), or ``max_s``
-        passed. Returns the servo's tracking figures over the last 10 ms."""
+        """Hold σ A on the loading plate with the servo until, over the last 5 ms, the load
+        stayed within 2 % of the target and the plate moved slower than 5 % of the shear
+        speed, or ``max_s`` passed. Returns the servo's tracking figures over that
+        window, whether it ``held`` and the time it took."""
         servo = self._plate_motion(sim, sigma_pa)
         sim.set_motion("plate", servo)
         t0 = sim.time
-        window = 0.01
+        window = 0.005
+        v_still = 0.05 * self._cfg.shear_speed_mm_s * 1e-3
 
         def held(s: Simulation) -> bool:
             h = servo.history
@@ -416,9 +434,9 @@ class DirectShear(Experiment):
             if s.time - t0 < 2 * window or not recent.any():
                 return False
             ok = np.abs(h["error"][recent]) <= 0.02 * servo.target_force
-            return bool(np.all(ok) and np.all(np.abs(h["velocity"][recent]) < 1e-3))
+            return bool(np.all(ok) and np.all(np.abs(h["velocity"][recent]) < v_still))
 
-        check = max(1, int(round(0.002 / sim.dt)))
+        check = max(1, int(round(0.001 / sim.dt)))
         sim.run(duration=max_s, until=held, check_every=check, vtk=vtk,
                 progress=self.progress)
         track = servo.tracking_error(since=sim.time - window)

@@ -47,11 +47,20 @@ STANDARD = {"funnel": dict(n_particles=20000, funnel_top_diameter=0.06,
                            tray_diameter=0.16),
             "lifting_cylinder": dict(n_particles=20000, cylinder_radius=0.015,
                                      lift_speed=0.05, tray_diameter=0.16)}
-QUICK = {"funnel": dict(n_particles=2500, funnel_top_diameter=0.036,
-                        funnel_outlet_diameter=0.01, funnel_height=0.024, drop_height=0.016,
-                        tray_diameter=0.09),
-         "lifting_cylinder": dict(n_particles=2500, cylinder_radius=0.008, lift_speed=0.1,
-                                  tray_diameter=0.09)}
+# quick: the same mix with every diameter ×1.25 (size_scale), fewer particles, a smaller rig
+QUICK = {"funnel": dict(n_particles=3000, funnel_top_diameter=0.05,
+                        funnel_outlet_diameter=0.016, funnel_height=0.03, drop_height=0.025,
+                        tray_diameter=0.12, size_scale=1.25),
+         "lifting_cylinder": dict(n_particles=3000, cylinder_radius=0.012, lift_speed=0.1,
+                                  tray_diameter=0.12, size_scale=1.25)}
+
+
+def _scaled(psd, scale: float):
+    from plugdem.build.psd import DiscretePSD
+
+    if scale == 1.0:
+        return psd
+    return DiscretePSD(np.asarray(psd.diameters_m) * scale, psd.target_mass_fractions)
 
 
 @register("repose")
@@ -66,7 +75,7 @@ class Repose(Experiment):
                  lift_speed: float | None = None, funnel_top_diameter: float | None = None,
                  funnel_outlet_diameter: float | None = None, funnel_height: float | None = None,
                  drop_height: float | None = None, tray_diameter: float | None = None,
-                 rest_ke_ratio: float = 1e-6, max_rest_time_s: float = 3.0,
+                 size_scale: float | None = None, rest_ke_ratio: float = 1e-6, max_rest_time_s: float = 3.0,
                  n_sectors: int = 8, flank=(0.2, 0.8), **kw):
         super().__init__(**kw)
         if method not in STANDARD:
@@ -78,14 +87,16 @@ class Repose(Experiment):
         given = dict(n_particles=n_particles, cylinder_radius=cylinder_radius,
                      lift_speed=lift_speed, funnel_top_diameter=funnel_top_diameter,
                      funnel_outlet_diameter=funnel_outlet_diameter, funnel_height=funnel_height,
-                     drop_height=drop_height, tray_diameter=tray_diameter)
+                     drop_height=drop_height, tray_diameter=tray_diameter,
+                     size_scale=size_scale)
         for k, v in given.items():
             if v is not None:
-                if k not in base:
+                if k not in base and k != "size_scale":
                     raise ValueError(f"repose: {k} does not apply to method {method!r}")
                 if not v > 0:
                     raise ValueError(f"repose: {k} must be > 0, got {v}")
                 base[k] = v
+        base.setdefault("size_scale", 1.0)
         self.geometry = base
         self.rolling_model = rolling_model
         if not rest_ke_ratio > 0 or not max_rest_time_s > 0:
@@ -112,7 +123,7 @@ class Repose(Experiment):
 
         g = self.geometry
         rng = np.random.default_rng(seed)
-        psd = substrate_psd(pre)
+        psd = _scaled(substrate_psd(pre), g["size_scale"])
         rc = g["cylinder_radius"]
         vol = g["n_particles"] * psd.mean_particle_volume_m3
         h_ins = vol / (0.3 * math.pi * rc**2)
@@ -125,7 +136,7 @@ class Repose(Experiment):
         sim.add_mesh(cylinder((0, 0, 0), rc, h_ins * 1.05 + 0.005, n_segments=48),
                      material="steel", name="tube")
         rep = fill(sim, CylinderRegion((0, 0), rc, 0.0, h_ins), psd, material="substrate",
-                   rng=rng, n_particles=g["n_particles"],
+                   rng=rng, n_particles=g["n_particles"], ke_ratio=1e-5,
                    contact_radius_scale=contact_radius_scale(pre, "substrate"))
         return sim, {"fill": rep.as_dict(), "insert_height_m": h_ins}
 
@@ -134,7 +145,7 @@ class Repose(Experiment):
 
         g = self.geometry
         rng = np.random.default_rng(seed)
-        psd = substrate_psd(pre)
+        psd = _scaled(substrate_psd(pre), g["size_scale"])
         z0 = g["drop_height"]
         r_top = g["funnel_top_diameter"] / 2
         r_out = g["funnel_outlet_diameter"] / 2
@@ -160,7 +171,7 @@ class Repose(Experiment):
         sim.add_mesh(cylinder((0, 0, z0 + hf), r_top, h_ins + 0.01, n_segments=48),
                      material="steel", name="collar")
         rep = fill(sim, CylinderRegion((0, 0), r_ins, z0 + hf + 0.002, z0 + hf + h_ins), psd,
-                   material="substrate", rng=rng, n_particles=g["n_particles"],
+                   material="substrate", rng=rng, n_particles=g["n_particles"], ke_ratio=1e-5,
                    contact_radius_scale=contact_radius_scale(pre, "substrate"))
         sim.remove_wall("collar")
         return sim, {"fill": rep.as_dict(), "insert_height_m": h_ins}
@@ -185,7 +196,7 @@ class Repose(Experiment):
             sim.run(duration=lift / self.geometry["lift_speed"], progress=self.progress,
                     vtk=self._vtk_dir(), vtk_every=None)
             sim.remove_wall("tube")
-        rest = settle(sim, ke_ratio=self.rest_ke_ratio, min_time_s=0.05,
+        rest = settle(sim, ke_ratio=self.rest_ke_ratio, min_time_s=0.1,
                       max_time_s=self.max_rest_time_s, progress=self.progress)
         p = sim.particles
         on_tray = p.positions[:, 2] < (self.geometry.get("drop_height", 1.0) - 1e-3)
