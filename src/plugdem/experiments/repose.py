@@ -126,7 +126,7 @@ class Repose(Experiment):
         psd = _scaled(substrate_psd(pre), g["size_scale"])
         rc = g["cylinder_radius"]
         vol = g["n_particles"] * psd.mean_particle_volume_m3
-        h_ins = vol / (0.3 * math.pi * rc**2)
+        h_ins = vol / (0.25 * math.pi * rc**2)
         tray = g["tray_diameter"] / 2
         sim = simulation_from(pre, domain=((-tray - 0.01, -tray - 0.01, -0.01),
                                            (tray + 0.01, tray + 0.01, 2 * h_ins + 0.05)),
@@ -154,7 +154,7 @@ class Repose(Experiment):
         vol = g["n_particles"] * psd.mean_particle_volume_m3
         # insert in a cylinder above the funnel's mouth, tall enough for the loose fill
         r_ins = r_top * 0.92
-        h_ins = vol / (0.3 * math.pi * r_ins**2)
+        h_ins = vol / (0.25 * math.pi * r_ins**2)
         top = z0 + hf + h_ins + 0.01
         sim = simulation_from(pre, domain=((-tray - 0.01, -tray - 0.01, -0.01),
                                            (tray + 0.01, tray + 0.01, top + 0.02)),

@@ -1,0 +1,16 @@
+"""Engine throughput on the settled `pack` bed (same as `plugdem bench pack`).
+
+    .venv/bin/python benchmarks/bench_pack.py [--particles 20000] [--steps 5000]
+        [--repeats 3] [--threads 2] [--walls planes|mesh|both] [--scaling] [--json]
+
+Prints particle-steps per second (median of the repeats and every run), contacts,
+listed pairs, neighbour-list rebuilds, threads, memory per particle, and with
+--walls both the cost of a 10k-triangle mesh box relative to five planes.
+"""
+
+from plugdem.cli import app
+
+if __name__ == "__main__":
+    import sys
+
+    app(["bench", "pack", *sys.argv[1:]])
