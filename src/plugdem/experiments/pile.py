@@ -9,10 +9,11 @@ Method (the same for any particle set, plugdem's or another code's):
 3. In every bin the surface height is the highest particle top, z + r, above the floor.
 4. The pile height H is the highest surface height within ``bin_width`` × 2 of the axis
    (the apex region); the flank of a sector is its bins whose surface lies between
-   ``flank[0]`` × H and ``flank[1]`` × H (default 20 %–80 %), taken outwards from the
-   apex until the profile first drops below the lower bound (so stray particles far out
-   on the floor do not enter).
-5. A least-squares straight line z = a + b r through the flank points gives the
+   ``flank[0]`` × H and ``flank[1]`` × H (default 20 %–80 %), inside the sector's foot
+   (the first radius beyond the apex where the surface drops below 10 % of H or two
+   consecutive bins are empty — so stray particles far out on the floor do not enter).
+5. A robust straight line z = a + b r through the flank points (Theil–Sen: the median
+   of pairwise slopes, so one large sphere on the flank does not tilt it) gives the
    sector's angle atan(−b); the result is the mean over sectors with at least
    ``min_points`` flank points, with the standard deviation over sectors.
 """
@@ -77,25 +78,31 @@ def measure_repose_angle(positions, radii, *, floor_z: float = 0.0, center_xy=No
         np.fmax.at(prof, b, top[sel])
         rc = (np.arange(nbins) + 0.5) * bw
         lo, hi = flank[0] * height, flank[1] * height
-        mask = np.zeros(nbins, dtype=bool)
-        started = False
+        # the sector's foot: the first radius after the apex where the surface drops
+        # below 10 % of H or two consecutive bins are empty
+        foot = nbins
+        empty = 0
         for k in range(nbins):
             z = prof[k]
             if np.isnan(z):
-                if started:
+                empty += 1
+                if empty >= 2 and rc[k] > 2 * bw:
+                    foot = k
                     break
                 continue
-            if z > hi:
-                continue
-            if z < lo:
-                if started or rc[k] > 2 * bw:
-                    break
-                continue
-            mask[k] = True
-            started = True
+            empty = 0
+            if z < 0.1 * height and rc[k] > 2 * bw:
+                foot = k
+                break
+        mask = np.zeros(nbins, dtype=bool)
+        inside = np.arange(nbins) < foot
+        mask[inside] = (prof[inside] >= lo) & (prof[inside] <= hi)
         fit = None
         if mask.sum() >= min_points:
-            slope, icpt = np.polyfit(rc[mask], prof[mask], 1)
+            # Theil–Sen: one tall sphere on the flank does not tilt the line
+            from scipy.stats import theilslopes
+
+            slope, icpt, _, _ = theilslopes(prof[mask], rc[mask])
             ang = math.degrees(math.atan(-slope))
             angles.append(ang)
             fit = (float(slope), float(icpt), ang)
