@@ -31,7 +31,7 @@ try:
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.0.0+unknown"
 
-from plugdem.materials import BondSpec, ContactOptions, Interaction, Material  # noqa: E402
 from plugdem.engine.simulation import Simulation  # noqa: E402
+from plugdem.materials import BondSpec, ContactOptions, Interaction, Material  # noqa: E402
 
 __all__ = ["Material", "Interaction", "BondSpec", "ContactOptions", "Simulation", "__version__"]

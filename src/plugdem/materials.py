@@ -36,7 +36,8 @@ class Material(_Record):
     ``youngs_modulus`` (E, Pa); the other follows from E = 2G(1 + ν).
 
     Example:
-        >>> Material(name="substrate", density=541.87, shear_modulus=1e6, poisson=0.37).youngs_modulus
+        >>> m = Material(name="substrate", density=541.87, shear_modulus=1e6, poisson=0.37)
+        >>> m.youngs_modulus
         2740000.0
     """
 
@@ -104,7 +105,8 @@ class Interaction(_Record):
 
     restitution: float = Field(ge=0.0, le=1.0, description="coefficient of restitution e")
     static_friction: float = Field(ge=0.0, le=10.0, description="static friction μ_s")
-    rolling_friction: float = Field(default=0.0, ge=0.0, le=10.0, description="rolling friction μ_r")
+    rolling_friction: float = Field(default=0.0, ge=0.0, le=10.0,
+                                    description="rolling friction μ_r")
     rolling_model: RollingModel = "edem_standard"
     rolling_damping: float = Field(default=0.3, ge=0.0, le=10.0, description="EPSD η_r")
     rolling_stiffness_factor: float = Field(default=2.25, gt=0.0, description="EPSD k_r prefactor")

@@ -48,7 +48,8 @@ def test_axial_stiffness_and_tension_break(gap):
     # stress-free at creation (gap or overlap), then linear in the stretch
     assert load["normal_force"][0] == pytest.approx(sp.normal_stiffness_per_area * AREA * v * 10
                                                     * sim.dt, rel=1e-9)
-    k_break = math.floor(sp.critical_normal_stress / (sp.normal_stiffness_per_area * v * sim.dt)) + 1
+    k_break = math.floor(sp.critical_normal_stress
+                         / (sp.normal_stiffness_per_area * v * sim.dt)) + 1
     sim.step(k_break - 11)
     assert sim.bonds.n_intact() == 1
     sim.step(1)

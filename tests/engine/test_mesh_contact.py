@@ -86,7 +86,8 @@ def test_sliding_and_rolling_across_edges_does_not_jolt():
     xp, xm = plane.particles.positions[0], mesh.particles.positions[0]
     assert np.linalg.norm(xp[:2] - [-0.006, -0.0049]) > 5e-3  # it crossed several triangles
     np.testing.assert_allclose(xm, xp, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(mesh.particles.angular_velocities, plane.particles.angular_velocities,
+    np.testing.assert_allclose(mesh.particles.angular_velocities,
+                               plane.particles.angular_velocities,
                                rtol=0, atol=1e-6)
     fh_m = mesh.walls["floor"].history["force"]
     fh_p = plane.walls["floor"].history["force"]

@@ -7,8 +7,9 @@ import xml.etree.ElementTree as ET
 import meshio
 import numpy as np
 
-from ..engine.test_mesh_contact import INTER, SPH, STEEL, coarse_floor
 from plugdem import Simulation
+
+from ..engine.test_mesh_contact import INTER, SPH, STEEL, coarse_floor
 
 
 def test_run_writes_vtk_series(tmp_path):

@@ -91,6 +91,7 @@ class BlockOutcome:
     status: str = "not started"  # done | stopped | failed | not started
     message: str = ""
     joint: dict[str, dict[str, Any]] = field(default_factory=dict)  # joint stage results
+    bayes: dict[str, dict[str, Any]] = field(default_factory=dict)  # bayes stage summaries
 
 
 @dataclass
@@ -116,7 +117,7 @@ class CampaignResult:
                         "passed": b.passed,
                         "verification": ({k: v for k, v in b.verification.items()
                                           if k != "runs"} if b.verification else None),
-                        "joint": b.joint, "message": b.message,
+                        "joint": b.joint, "bayes": b.bayes, "message": b.message,
                         "calibrated": {p: c.value for p, c in b.calibrated.items()}}
                        for b in self.blocks],
         }
@@ -163,6 +164,25 @@ class _Context:
                 return b.calibrated[param].value
         v = self.base.get(param)
         return None if v is None else float(v)
+
+    def stage_records(self, labels: Sequence[str]) -> list[RunRecord]:
+        """Stored runs of this block's earlier stages ``labels`` (each key once, in stage
+        order), read back from the store."""
+        keys: list[str] = []
+        for label in labels:
+            out = self.outputs.get(label)
+            if out is None:
+                continue
+            keys += [r["key"] for r in out.result.get("runs", [])]
+        keys = list(dict.fromkeys(keys))
+        found = self.campaign.store.get_many(keys)
+        return [found[k] for k in keys if k in found]
+
+    def artefact_dir(self, stage_label: str) -> Path:
+        """``bayes/<block>/<stage>/`` in the campaign folder (created)."""
+        folder = self.campaign.out_dir / "bayes" / _safe(self.block.label) / _safe(stage_label)
+        folder.mkdir(parents=True, exist_ok=True)
+        return folder
 
     def run(self, stage, points: Sequence[dict[str, float]], start_index: int = 0,
             configs: Sequence[ExperimentConfig] | None = None,
@@ -349,6 +369,7 @@ class Campaign:
         hold: dict[str, float] = {}
         point: dict[str, float] | None = None
         point_stage, point_method, hold_stage = "", "", ""
+        adopted: dict[str, Any] | None = None  # an adopted bayes posterior mode
         for si, stage in enumerate(block.stages):
             self.store.start_stage(block.label, stage.label, stage.type, bi, si)
             self.reporter.stage_started(block.label, stage.label, stage.type)
@@ -365,16 +386,30 @@ class Campaign:
             if out.models:
                 result["model_files"] = self._save_models(block.label, stage.label,
                                                           out.models)
+            if out.files:
+                result["files"] = {k: _relative(v, self.out_dir) for k, v in out.files.items()}
             self.store.finish_stage(block.label, stage.label, "done", result)
             self.reporter.stage_finished(block.label, stage.label, "done",
                                          _stage_line(out))
             ctx.outputs[stage.label] = out
             if out.region is not None and out.type in ("screening", "ascent", "rsm"):
                 hold, hold_stage = dict(out.region.hold), stage.label
-            if out.point is not None and (out.type != "joint" or out.adopt):
+            if out.point is not None and out.type == "bayes" and out.adopt:
+                # the posterior mode replaces the calibrated values of the stage's factors
+                adopted = {"values": dict(out.point), "stage": stage.label,
+                           "method": out.method}
+                if point is None:
+                    point, point_stage, point_method = {}, stage.label, out.method
+            elif out.point is not None and (out.type not in ("joint", "bayes") or out.adopt):
                 point, point_stage, point_method = dict(out.point), stage.label, out.method
                 if out.type == "verify":  # the value comes from the stage it verified
                     point_stage = block.stages[source_stage(block, si)].label
+                elif out.type != "check":
+                    adopted = None
+            if out.type == "bayes":
+                outcome.bayes[stage.label] = _bayes_summary(out.result)
+                if out.adopt and out.result.get("verification"):
+                    outcome.verification = out.result["verification"]
             if out.type == "joint":
                 outcome.joint[stage.label] = {k: out.result[k] for k in (
                     "optimum", "sequential", "tradeoff", "verification", "adopted")}
@@ -384,6 +419,8 @@ class Campaign:
                     outcome.passed = (outcome.passed is not False) and out.passed
             outcome.calibrated = self._calibrated(block, hold, hold_stage, point,
                                                   point_stage, point_method)
+            if adopted:
+                outcome.calibrated.update(self._adopted(block, adopted, outcome.calibrated))
         outcome.status = "done"
         self.block_results[block.label] = outcome
         self.blocks_done.append(outcome)
@@ -402,7 +439,23 @@ class Campaign:
             return st.run_verify(stage, ctx)
         if stage.type == "joint":
             return st.run_joint(stage, ctx)
+        if stage.type == "bayes":
+            return st.run_bayes(stage, ctx, hold, point)
         return st.run_check(stage, ctx, hold, point)
+
+    @staticmethod
+    def _adopted(block, adopted: dict[str, Any], current: dict[str, CalibratedValue]
+                 ) -> dict[str, CalibratedValue]:
+        out = {p: CalibratedValue(p, float(v), block.label, adopted["stage"],
+                                  adopted["method"]) for p, v in adopted["values"].items()}
+        values = block.tie({**{p: c.value for p, c in current.items()},
+                            **{p: c.value for p, c in out.items()}})
+        for f in block.factors:
+            if f.name in out:
+                for p in f.also:
+                    out[p] = CalibratedValue(p, values[p], block.label, adopted["stage"],
+                                             f"tied to {f.name} (× {f.also[p]:g})")
+        return out
 
     @staticmethod
     def _calibrated(block, hold, hold_stage, point, point_stage, method
@@ -462,6 +515,26 @@ class Campaign:
         return write_toml(self.out_dir / PRESET_NAME, data, comment)
 
 
+def _relative(path: str, base: Path) -> str:
+    try:
+        return str(Path(path).resolve().relative_to(base.resolve()))
+    except ValueError:
+        return str(path)
+
+
+def _bayes_summary(r: dict[str, Any]) -> dict[str, Any]:
+    """What the campaign's summary keeps of a bayes stage result."""
+    post = r.get("posterior") or {}
+    return {"point": r.get("point"), "ci95": post.get("ci95"),
+            "not_identified": post.get("not_identified", []), "adopted": r.get("adopted"),
+            "verification": {n: {k: row.get(k) for k in ("n", "mean", "std", "target",
+                                                         "relative_error_percent")}
+                             for n, row in ((r.get("verification") or {}).get("responses")
+                                            or {}).items()},
+            "reference": ({k: (r["reference"] or {}).get(k) for k in ("source", "point")}
+                          if r.get("reference") else None)}
+
+
 def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
 
@@ -490,4 +563,22 @@ def _stage_line(out: st.StageOutput) -> str:
         return f"joint optimum {pt}"
     if out.type == "check":
         return "; ".join(f"{n} = {row['mean']:.4g}" for n, row in r["responses"].items())
+    if out.type == "bayes":
+        ci = (r.get("posterior") or {}).get("ci95", {})
+        pn = r.get("parameter_names", {})
+        parts = [f"{k} = {v:.4g}" + (f" [{ci[pn.get(k, k)][0]:.4g}, {ci[pn.get(k, k)][1]:.4g}]"
+                                      if pn.get(k, k) in ci and k == pn.get(k, k) else "")
+                 for k, v in r["point"].items()]
+        line = f"posterior mode {', '.join(parts)} (95 % CI)"
+        nid = (r.get("posterior") or {}).get("not_identified") or []
+        if nid:
+            line += f"; not identified: {', '.join(nid)}"
+        new = sum(len(x["proposals"]) for x in r.get("rounds", []))
+        line += f"; {r['n_runs_fitted']} runs fitted ({new} proposed)"
+        ver = (r.get("verification") or {}).get("responses") or {}
+        if ver:
+            line += "; at the mode " + ", ".join(
+                f"{n}: {row['mean']:.4g} ({row.get('relative_error_percent') or 0:+.2f} %)"
+                for n, row in ver.items())
+        return line + ("" if r.get("adopted") else " (reported, not adopted)")
     return ""

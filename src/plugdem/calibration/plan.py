@@ -4,8 +4,8 @@ A plan names a preset, optional fixed parameters, and one or more ``[[calibratio
 blocks run in order. Each block names a registered experiment and its settings, the
 measured response(s) with their target and spread, the factors (dotted parameter paths
 into the preset with search ranges) and the stages to run: ``screening``, ``ascent``,
-``rsm``, ``optimise``, ``verify``, ``joint``, ``check``. Every key is documented in
-``docs/campaigns.md``.
+``rsm``, ``optimise``, ``verify``, ``joint``, ``check``, ``bayes``. Every key is
+documented in ``docs/campaigns.md``.
 
 :func:`load_plan` reads and validates a plan: first the shape of every table (pydantic,
 unknown keys rejected), then the plan as a whole (names that refer to other blocks or
@@ -30,7 +30,10 @@ from pydantic import (
     model_validator,
 )
 
-STAGE_TYPES = ("screening", "ascent", "rsm", "optimise", "verify", "joint", "check")
+STAGE_TYPES = ("screening", "ascent", "rsm", "optimise", "verify", "joint", "check",
+               "bayes")
+# stage types whose runs a bayes stage can use
+RUN_STAGE_TYPES = ("screening", "ascent", "rsm", "verify", "joint", "check", "bayes")
 _FACTOR_FORBIDDEN = set("*^,=:() \t\n")
 
 
@@ -361,6 +364,51 @@ class JointStage(_Stage):
         return self
 
 
+class BayesStage(_Stage):
+    """Bayesian calibration from the block's stored runs (beyond the study): a GP
+    surrogate per response, the posterior of the factors given the targets and their
+    spreads, identifiability, Sobol' indices; optional proposed runs; a verification at
+    the posterior mode. Reported beside the response-surface optimum; ``adopt = true``
+    makes the posterior mode the calibrated values."""
+
+    type: Literal["bayes"]
+    stages: list[str] | None = Field(None, description=(
+        "earlier stages of this block whose runs are used (default: every earlier "
+        "stage that ran experiments)"))
+    factors: list[str] | None = None
+    responses: list[str] | None = None
+    n_new: int = Field(0, ge=0, le=200)
+    rounds: int = Field(1, ge=1, le=20)
+    replicates: int = Field(3, ge=0)
+    adopt: bool = False
+    prior_bounds: Literal["plan", "runs"] | dict[str, tuple[float, float]] = "plan"
+    priors: dict[str, tuple[float, float]] | None = None
+    n_walkers: int = Field(32, ge=4)
+    n_steps: int = Field(2000, ge=50)
+    sobol_n: int = Field(4096, ge=0)
+    kernel: Literal["matern52", "matern32", "rbf"] = "matern52"
+    identifiability_threshold: float = Field(0.7, gt=0, le=1.5)
+
+    @model_validator(mode="after")
+    def _check(self) -> BayesStage:
+        if self.n_walkers % 2:
+            raise ValueError(f"n_walkers must be even (emcee's ensemble moves split the "
+                             f"walkers in two halves), got {self.n_walkers}")
+        n = self.sobol_n
+        if n and (n < 64 or n & (n - 1)):
+            raise ValueError(f"sobol_n must be 0 (no Sobol' indices) or a power of two ≥ 64, "
+                             f"got {n}")
+        if isinstance(self.prior_bounds, dict):
+            for name, (lo, hi) in self.prior_bounds.items():
+                if not lo < hi:
+                    raise ValueError(f"prior_bounds.{name}: low ({lo:g}) must be below high "
+                                     f"({hi:g})")
+        for name, (_, sd) in (self.priors or {}).items():
+            if not sd > 0:
+                raise ValueError(f"priors.{name}: [mean, sd] needs sd > 0, got {sd:g}")
+        return self
+
+
 def _stage_tag(v: Any) -> str | None:
     if isinstance(v, dict):
         t = v.get("type")
@@ -370,7 +418,7 @@ def _stage_tag(v: Any) -> str | None:
 
 Stage = Annotated[
     ScreeningStage | AscentStage | RsmStage | OptimiseStage | VerifyStage | JointStage
-    | CheckStage,
+    | CheckStage | BayesStage,
     Field(discriminator="type"),
 ]
 
@@ -578,7 +626,70 @@ def _known_keys(parent: tuple, raw: Any) -> str:
 
 _STAGE_MODELS = {"screening": ScreeningStage, "ascent": AscentStage, "rsm": RsmStage,
                  "optimise": OptimiseStage, "optimize": OptimiseStage,
-                 "verify": VerifyStage, "joint": JointStage, "check": CheckStage}
+                 "verify": VerifyStage, "joint": JointStage, "check": CheckStage,
+                 "bayes": BayesStage}
+
+
+def check_bayes_stages(plan: Plan) -> list[str]:
+    """Whole-plan checks of the ``bayes`` stages (names of stages, factors and responses
+    they refer to, targets with spreads, prior bounds inside physical bounds)."""
+    problems: list[str] = []
+    for i, block in enumerate(plan.calibration):
+        fnames = [f.name for f in block.factors]
+        rnames = [r.name for r in block.responses]
+        for j, st in enumerate(block.stages):
+            if st.type != "bayes":
+                continue
+            where = f"calibration[{i}] ({block.label}).stages[{j}] ({st.label})"
+            earlier = block.stages[:j]
+            labels = [s.label for s in earlier]
+            for n in st.stages or []:
+                if n not in labels:
+                    problems.append(f"{where}.stages: {n!r} is not an earlier stage of this "
+                                    f"block; earlier stages: {', '.join(labels) or '(none)'}")
+            if not any(s.type in RUN_STAGE_TYPES for s in earlier
+                       if st.stages is None or s.label in st.stages):
+                problems.append(f"{where}: a bayes stage needs the runs of an earlier stage "
+                                "(screening, ascent, rsm, verify, joint, check or bayes) to fit "
+                                "its surrogates; add one before it")
+            factors = st.factors or fnames
+            for n in st.factors or []:
+                if n not in fnames:
+                    problems.append(f"{where}.factors: {n!r} is not a factor of this block; "
+                                    f"factors: {', '.join(fnames) or '(none)'}")
+            if not factors:
+                problems.append(f"{where}: needs at least one factor to calibrate")
+            if 2 * len(factors) > st.n_walkers:
+                problems.append(f"{where}.n_walkers: {st.n_walkers} walkers for "
+                                f"{len(factors)} factors; emcee needs at least 2 per factor "
+                                f"({2 * len(factors)})")
+            for n in st.responses or []:
+                if n not in rnames:
+                    problems.append(f"{where}.responses: {n!r} is not a response of this "
+                                    f"block; responses: {', '.join(rnames) or '(none)'}")
+            chosen = [r for r in block.responses if r.name in (st.responses or rnames)]
+            if not any(r.target is not None for r in chosen):
+                problems.append(f"{where}: no response with a 'target' to calibrate against")
+            for r in chosen:
+                if r.target is not None and r.spread is None:
+                    problems.append(f"{where}: response {r.name!r} has a target but no "
+                                    "'spread' (the standard deviation of the measurement "
+                                    "sets the likelihood's width)")
+            tables = (("prior_bounds", st.prior_bounds if isinstance(st.prior_bounds, dict)
+                       else {}), ("priors", st.priors or {}))
+            for key, table in tables:
+                for n in table:
+                    if n not in factors:
+                        problems.append(f"{where}.{key}: {n!r} is not a factor of this stage; "
+                                        f"factors: {', '.join(factors) or '(none)'}")
+            for n, (lo, hi) in (st.prior_bounds if isinstance(st.prior_bounds, dict)
+                                else {}).items():
+                if n in fnames:
+                    plo, phi = block.factor(n).physical_bounds
+                    if lo < plo or hi > phi:
+                        problems.append(f"{where}.prior_bounds.{n}: [{lo:g}, {hi:g}] leaves "
+                                        f"the physical bounds {_fmt_bounds((plo, phi))} of {n}")
+    return problems
 
 
 def parse_plan(data: dict[str, Any], source: str = "plan", text: str = "") -> Plan:
@@ -591,7 +702,7 @@ def parse_plan(data: dict[str, Any], source: str = "plan", text: str = "") -> Pl
         raise PlanError(format_validation_error(exc, data), source) from None
     from plugdem.calibration.checks import check_plan
 
-    problems = check_plan(plan)
+    problems = check_plan(plan) + check_bayes_stages(plan)
     if problems:
         raise PlanError(problems, source)
     return plan

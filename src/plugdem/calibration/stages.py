@@ -23,6 +23,10 @@ returns their records; everything else here is statistics from :mod:`plugdem.doe
   experiment at every point, all targets at once by desirability, and the trade-off
   between them.
 * ``check`` — run with the calibrated parameters and record the responses.
+* ``bayes`` — (:mod:`plugdem.calibration.bayes_stage`) GP surrogates of the block's
+  stored runs, the posterior of the factors given the targets and spreads
+  (:func:`plugdem.bayes.calibrate_bayes`), optional proposed runs, a verification at the
+  posterior mode; reported beside the response-surface optimum.
 """
 
 from __future__ import annotations
@@ -82,7 +86,8 @@ class StageOutput:
     point: dict[str, float] | None = None  # active factors' values (actual units)
     method: str = ""  # how the point was chosen, for the calibrated preset
     passed: bool | None = None  # verify/check against a tolerance (None: not checked)
-    adopt: bool = False  # joint: the point replaces the calibrated values
+    adopt: bool = False  # joint, bayes: the point replaces the calibrated values
+    files: dict[str, str] = field(default_factory=dict)  # artefacts (absolute paths)
 
 
 class StageContext(Protocol):
@@ -108,6 +113,14 @@ class StageContext(Protocol):
         ...
 
     def calibrated_value(self, param: str) -> float | None:
+        ...
+
+    def stage_records(self, labels: Sequence[str]) -> list:
+        """The stored runs of earlier stages of this block (bayes stage)."""
+        ...
+
+    def artefact_dir(self, stage_label: str):
+        """A folder of the campaign for this stage's files (bayes stage)."""
         ...
 
 
@@ -615,6 +628,15 @@ def run_check(stage: CheckStage, ctx: StageContext, hold: dict[str, float],
     result = {"params": params, "responses": table, "passed": passed, "enforced": enforced,
               "runs": _runs_json(records)}
     return StageOutput("check", result, passed=passed if enforced else None)
+
+
+# ---- bayes ----------------------------------------------------------------------------
+def run_bayes(stage, ctx: StageContext, hold: dict[str, float],
+              point: dict[str, float] | None) -> StageOutput:
+    """The ``bayes`` stage (see :mod:`plugdem.calibration.bayes_stage`)."""
+    from plugdem.calibration.bayes_stage import run_bayes_stage
+
+    return run_bayes_stage(stage, ctx, hold, point)
 
 
 # ---- joint ----------------------------------------------------------------------------

@@ -56,8 +56,9 @@ def demo(
             "particle_steps_per_s": particles * rep.steps / rep.wall_time_s,
             "realised_mass_fractions": info["realised_mass_fractions"]}
     if vtk:
-        from plugdem.io.vtk import write_particles_vtu
         from pathlib import Path
+
+        from plugdem.io.vtk import write_particles_vtu
 
         Path(vtk).mkdir(parents=True, exist_ok=True)
         path = Path(vtk) / "demo_bed.vtu"

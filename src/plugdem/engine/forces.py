@@ -20,7 +20,7 @@ from plugdem.engine.walls import PRIM_TRI, primitive_query
 @njit(cache=True, parallel=True)
 def contact_pass(
     x, v, w, R, m, inv_I, mat, f, t, roll_s,
-    row_ptr, nbr, hist, rhist, pf, pt, pr,
+    row_ptr, nbr, hist, rhist, pf, pt, pr, pact,
     wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate,
     prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
     table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
@@ -51,21 +51,25 @@ def contact_pass(
             rs = ri + rj
             dist2 = d0 * d0 + d1 * d1 + d2 * d2
             if dist2 >= rs * rs:
-                hist[k, 0] = 0.0
-                hist[k, 1] = 0.0
-                hist[k, 2] = 0.0
-                if has_rhist:
-                    rhist[k, 0] = 0.0
-                    rhist[k, 1] = 0.0
-                    rhist[k, 2] = 0.0
-                pf[k, 0] = 0.0
-                pf[k, 1] = 0.0
-                pf[k, 2] = 0.0
-                pt[k, 0] = 0.0
-                pt[k, 1] = 0.0
-                pt[k, 2] = 0.0
-                pr[k] = 0.0
+                # most listed pairs are apart and stay apart: clear their slots once
+                if pact[k]:
+                    pact[k] = 0
+                    hist[k, 0] = 0.0
+                    hist[k, 1] = 0.0
+                    hist[k, 2] = 0.0
+                    if has_rhist:
+                        rhist[k, 0] = 0.0
+                        rhist[k, 1] = 0.0
+                        rhist[k, 2] = 0.0
+                    pf[k, 0] = 0.0
+                    pf[k, 1] = 0.0
+                    pf[k, 2] = 0.0
+                    pt[k, 0] = 0.0
+                    pt[k, 1] = 0.0
+                    pt[k, 2] = 0.0
+                    pr[k] = 0.0
                 continue
+            pact[k] = 1
             dist = math.sqrt(dist2)
             inv_d = 1.0 / dist
             nx = d0 * inv_d
@@ -122,7 +126,8 @@ def contact_pass(
                 tjy -= ry
                 tjz -= rz
             elif model == C.ROLL_EPSD:
-                i_r = 1.0 / (1.0 / (1.0 / inv_I[i] + mi * ri * ri) + 1.0 / (1.0 / inv_I[j] + mj * rj * rj))
+                i_r = 1.0 / (1.0 / (1.0 / inv_I[i] + mi * ri * ri)
+                             + 1.0 / (1.0 / inv_I[j] + mj * rj * rj))
                 rx, ry, rz, m0, m1, m2 = C.rolling_epsd(
                     nx, ny, nz, wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2], delta, f_ne,
                     p[C.P_MU_R], r_star, p[C.P_ESTAR], p[C.P_KR_FACTOR], p[C.P_ETA_R], i_r,
@@ -174,7 +179,8 @@ def contact_pass(
             else:
                 sstate[q] = 0
         if n_tri > 1:
-            select_mesh_contacts(q0, q1, xi0, xi1, xi2, ri, wprim, prim_types, prim_wall, prim_feat, sgeom,
+            select_mesh_contacts(q0, q1, xi0, xi1, xi2, ri, wprim, prim_types, prim_wall,
+                                 prim_feat, sgeom,
                                  sstate, whist, wrhist, has_wrhist, merge_cos)
         for q in range(q0, q1):
             pidx = wprim[q]
@@ -363,7 +369,8 @@ def select_mesh_contacts(q0, q1, xi0, xi1, xi2, ri, wprim, prim_types, prim_wall
         for c in range(q0, q1):
             if sstate[c] != 4 or prim_wall[wprim[c]] != wa:
                 continue
-            cos_ca = sgeom[c, 1] * sgeom[a, 1] + sgeom[c, 2] * sgeom[a, 2] + sgeom[c, 3] * sgeom[a, 3]
+            cos_ca = (sgeom[c, 1] * sgeom[a, 1] + sgeom[c, 2] * sgeom[a, 2]
+                      + sgeom[c, 3] * sgeom[a, 3])
             if cos_ca <= merge_cos:
                 continue
             dc = ri - sgeom[c, 0]

@@ -273,11 +273,12 @@ def advance(
     # particles
     x, v, w, f, t, roll_s, R, m, inv_m, inv_I, mat, flags, fext, text, x_ref,
     # pairs
-    row_ptr, nbr, hist, rhist, pf, pt, pr, col_ptr, col_k,
+    row_ptr, nbr, hist, rhist, pf, pt, pr, pact, col_ptr, col_k,
     # wall slots
     wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate,
     # walls
-    prim_types, prim_wall, prim_feat, prims, prims_ref, wall_mat, wall_center, wall_center_ref, wall_rot,
+    prim_types, prim_wall, prim_feat, prims, prims_ref, wall_mat, wall_center, wall_center_ref,
+    wall_rot,
     wall_vel, wall_omega, wall_moving, wall_prim_start, wall_extent, wall_disp, wall_f, wall_t,
     # bonds
     Rc, brow_ptr, bj, bparams, bstate, bf, bt, bstatus, bevent, bcol_ptr, bcol_k, has_bonds,
@@ -294,7 +295,7 @@ def advance(
         step_no = step_offset + step
         contact_pass(
             x, v, w, R, m, inv_I, mat, f, t, roll_s,
-            row_ptr, nbr, hist, rhist, pf, pt, pr,
+            row_ptr, nbr, hist, rhist, pf, pt, pr, pact,
             wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate,
             prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
             table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,

@@ -2,7 +2,7 @@
 
 At every rebuild the particles are re-sorted by grid cell (row-major z, y, x), which
 keeps neighbours close in memory (``PERFORMANCE.md``: the largest single lever). The
-half list holds pairs i < j (in the new order) whose surfaces are closer than the skin,
+half list holds each pair whose surfaces are closer than the skin once (see _pair_pass),
 in compressed-row form (``row_ptr``, ``nbr``); its transpose (``col_ptr``, ``col_k``)
 lets each particle sum the loads of the pairs where it is the second member, without
 atomics and in a fixed order (results do not depend on the thread count).
@@ -48,8 +48,14 @@ def cell_starts(sorted_cells, n_cells):
 
 
 @njit(cache=True, parallel=True)
-def _pair_pass(x, radius, cells, start, dims, skin, row_ptr, nbr, fill):
-    """Count (fill=False) or write (fill=True) the half list; rows ascend in j."""
+def _pair_pass(x, radius, cells, start, dims, skin, inv_cell, row_ptr, nbr, fill):
+    """Count (fill=False) or write (fill=True) the half list.
+
+    Each pair is listed once, in the row of its *owner*: the larger sphere (the smaller
+    index when equal). An owner only has to look as far as 2 R_i + skin, so cells can
+    be about a typical contact distance even in a polydisperse bed: small spheres scan
+    27 cells, large ones a few more layers.
+    """
     n = x.shape[0]
     nx, ny, nz = dims[0], dims[1], dims[2]
     counts = np.zeros(n, dtype=np.int64)
@@ -59,51 +65,50 @@ def _pair_pass(x, radius, cells, start, dims, skin, row_ptr, nbr, fill):
         cy = (c // nx) % ny
         cz = c // (nx * ny)
         xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
-        ri = radius[i] + skin
+        r_i = radius[i]
+        ri = r_i + skin
+        reach = int(math.ceil((2.0 * r_i + skin) * inv_cell))
         m = 0
         base = row_ptr[i] if fill else 0
-        for dz in range(-1, 2):
+        for dz in range(-reach, reach + 1):
             z = cz + dz
             if z < 0 or z >= nz:
                 continue
-            for dy in range(-1, 2):
+            for dy in range(-reach, reach + 1):
                 y = cy + dy
                 if y < 0 or y >= ny:
                     continue
-                for dx in range(-1, 2):
-                    xx = cx + dx
-                    if xx < 0 or xx >= nx:
-                        continue
-                    cc = (z * ny + y) * nx + xx
-                    j0 = start[cc]
-                    j1 = start[cc + 1]
-                    if j1 <= i + 1:
-                        continue
-                    if j0 <= i:
-                        j0 = i + 1
-                    for j in range(j0, j1):
-                        d0 = x[j, 0] - xi0
-                        d1 = x[j, 1] - xi1
-                        d2 = x[j, 2] - xi2
-                        rc = ri + radius[j]
-                        if d0 * d0 + d1 * d1 + d2 * d2 < rc * rc:
-                            if fill:
-                                nbr[base + m] = j
-                            m += 1
+                # the cells of one x-row are consecutive: their spheres are one span
+                row0 = (z * ny + y) * nx
+                c_lo = row0 + max(cx - reach, 0)
+                c_hi = row0 + min(cx + reach, nx - 1)
+                for j in range(start[c_lo], start[c_hi + 1]):
+                    r_j = radius[j]
+                    if r_j > r_i or (r_j == r_i and j <= i):
+                        continue  # owned by j (or i itself)
+                    d0 = x[j, 0] - xi0
+                    d1 = x[j, 1] - xi1
+                    d2 = x[j, 2] - xi2
+                    rc = ri + r_j
+                    if d0 * d0 + d1 * d1 + d2 * d2 < rc * rc:
+                        if fill:
+                            nbr[base + m] = j
+                        m += 1
         counts[i] = m
     return counts
 
 
-def build_half_list(x, radius, cells, start, dims, skin):
+def build_half_list(x, radius, cells, start, dims, skin, inv_cell):
     """Return (row_ptr, nbr) of the half neighbour list (surface gap < skin)."""
     n = x.shape[0]
     dummy_ptr = np.zeros(n + 1, dtype=np.int64)
     dummy_nbr = np.zeros(0, dtype=np.int32)
-    counts = _pair_pass(x, radius, cells, start, dims, skin, dummy_ptr, dummy_nbr, False)
+    counts = _pair_pass(x, radius, cells, start, dims, skin, inv_cell, dummy_ptr, dummy_nbr,
+                        False)
     row_ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=row_ptr[1:])
     nbr = np.empty(int(row_ptr[-1]), dtype=np.int32)
-    _pair_pass(x, radius, cells, start, dims, skin, row_ptr, nbr, True)
+    _pair_pass(x, radius, cells, start, dims, skin, inv_cell, row_ptr, nbr, True)
     return row_ptr, nbr
 
 
@@ -129,8 +134,8 @@ def transpose_list(row_ptr, nbr, n):
 def carry_pair_history(row_ptr, nbr, perm, old_row_ptr, old_nbr, old_hist, new_hist):
     """Copy per-pair history (antisymmetric vectors) from the old list into the new one.
 
-    ``perm[new] = old`` index (−1 for a particle that did not exist). Swapped pairs get
-    the negated history.
+    ``perm[new] = old`` slot (−1 for a particle that did not exist). A pair sits in its
+    owner's row; when the roles of i and j changed, the history is negated.
     """
     n = row_ptr.shape[0] - 1
     w = old_hist.shape[1]
@@ -144,15 +149,19 @@ def carry_pair_history(row_ptr, nbr, perm, old_row_ptr, old_nbr, old_hist, new_h
             oj = perm[nbr[k]]
             if oj < 0:
                 continue
-            if oi < oj:
-                a, b, sgn = oi, oj, 1.0
-            else:
-                a, b, sgn = oj, oi, -1.0
-            for q in range(old_row_ptr[a], old_row_ptr[a + 1]):
-                if old_nbr[q] == b:
+            found = False
+            for q in range(old_row_ptr[oi], old_row_ptr[oi + 1]):
+                if old_nbr[q] == oj:
                     for c in range(w):
-                        new_hist[k, c] = sgn * old_hist[q, c]
+                        new_hist[k, c] = old_hist[q, c]
+                    found = True
                     break
+            if not found:
+                for q in range(old_row_ptr[oj], old_row_ptr[oj + 1]):
+                    if old_nbr[q] == oi:
+                        for c in range(w):
+                            new_hist[k, c] = -old_hist[q, c]
+                        break
 
 
 @njit(cache=True, parallel=True)

@@ -32,7 +32,6 @@ from plugdem.engine.bonds import BondSet, spec_row
 from plugdem.engine.params import normalise_interactions, pair_key, pair_table
 from plugdem.engine.state import FIX_ROTATION, FIX_TRANSLATION, ParticleState, ParticleView
 from plugdem.engine.walls import (
-    PRIM_PLANE,
     PRIM_TRI,
     PRIM_WIDTH,
     Wall,
@@ -83,7 +82,7 @@ class Simulation:
             particle (fixed when the simulation first runs). A user Δt above 40 % of the
             Rayleigh time warns; above 100 % it is refused as unstable.
         options: global contact-law switches (:class:`plugdem.ContactOptions`).
-        skin: Verlet skin (m); ``None`` → the smallest particle radius.
+        skin: Verlet skin (m); ``None`` → 0.4 × the smallest particle radius.
         domain: ``(lo, hi)`` corners (m). Particles leaving it stop the run (or are
             removed, ``on_escape="remove"``). ``None`` → the bounding box of particles
             and bounded walls at the first run, enlarged by half its size on each side.
@@ -373,10 +372,10 @@ class Simulation:
             return 0
         rc = st.contact_radius
         tree = cKDTree(st.x)
-        pairs = tree.query_pairs(2.0 * float(rc.max()), output_type="ndarray")
-        if len(pairs) == 0:
+        cand = tree.query_pairs(2.0 * float(rc.max()), output_type="ndarray")
+        if len(cand) == 0:
             return 0
-        a, b = pairs[:, 0], pairs[:, 1]
+        a, b = cand[:, 0], cand[:, 1]
         dist = np.linalg.norm(st.x[a] - st.x[b], axis=1)
         close = dist < rc[a] + rc[b]
         a, b = a[close], b[close]
@@ -570,7 +569,8 @@ class Simulation:
         if self._walls_dirty:
             self._pack_walls()
         if not self._prepared:
-            self._skin = float(self._skin_user) if self._skin_user else float(st.radius.min())
+            self._skin = (float(self._skin_user) if self._skin_user
+                          else 0.4 * float(st.radius.min()))
             self._set_domain()
             self._prepared = True
         if not self._lists_valid:
@@ -687,8 +687,9 @@ class Simulation:
         st = self._state
         L = self._lists
         n = len(st)
-        rmax = float(st.radius.max())
-        grid = NB.GridSpec(self._lo, self._hi, 2.0 * rmax + self._skin, max(8 * n, 4096))
+        # cells of about a typical contact distance; big particles search further
+        r_typ = float(np.median(st.radius))
+        grid = NB.GridSpec(self._lo, self._hi, 2.0 * r_typ + self._skin, max(8 * n, 4096))
         cells = NB.cell_indices(st.x, grid.lo, grid.inv_cell, grid.dims)
         order = np.argsort(cells, kind="stable")
         # slot map into the previous list (for history carry-over)
@@ -703,7 +704,7 @@ class Simulation:
         sorted_cells = cells[order]
         start = NB.cell_starts(sorted_cells, grid.n_cells)
         row_ptr, nbr = NB.build_half_list(st.x, st.radius, sorted_cells, start, grid.dims,
-                                          self._skin)
+                                          self._skin, grid.inv_cell)
         use_rhist = self._uses_model("epsd")
         hist = np.zeros((len(nbr), 3))
         rhist = np.zeros((len(nbr), 3) if use_rhist else (0, 3))
@@ -714,7 +715,8 @@ class Simulation:
                                       rhist)
         col_ptr, col_k = NB.transpose_list(row_ptr, nbr, n)
         L.update(row_ptr=row_ptr, nbr=nbr, hist=hist, rhist=rhist, col_ptr=col_ptr, col_k=col_k,
-                 pf=np.zeros((len(nbr), 3)), pt=np.zeros((len(nbr), 3)), pr=np.zeros(len(nbr)))
+                 pf=np.zeros((len(nbr), 3)), pt=np.zeros((len(nbr), 3)), pr=np.zeros(len(nbr)),
+                 pact=np.ones(len(nbr), dtype=np.uint8))  # 1: clear on the first step
         # wall slots
         wrow_ptr, wprim = NB.build_wall_list(st.x, st.radius, self._skin, L["prim_types"],
                                              L["prims"], sorted_cells, grid)
@@ -870,7 +872,7 @@ class Simulation:
                 st.x, st.v, st.w, st.f, st.t, st.roll_s, st.radius, st.mass, st.inv_mass,
                 st.inv_inertia, st.material, st.flags, st.fext, st.text, self._x_ref,
                 L["row_ptr"], L["nbr"], L["hist"], L["rhist"], L["pf"], L["pt"], L["pr"],
-                L["col_ptr"], L["col_k"],
+                L["pact"], L["col_ptr"], L["col_k"],
                 L["wrow_ptr"], L["wprim"], L["whist"], L["wrhist"], L["wforce"], L["wtorque"],
                 L["sgeom"], L["sstate"],
                 L["prim_types"], L["prim_wall"], L["prim_feat"], L["prims"], L["prims_ref"],
@@ -1025,8 +1027,13 @@ class _Progress:
     def __init__(self, total, enabled):
         self._bar = None
         if enabled and total > 0:
-            from rich.progress import (BarColumn, Progress, TextColumn, TimeElapsedColumn,
-                                       TimeRemainingColumn)
+            from rich.progress import (
+                BarColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
             self._bar = Progress(TextColumn("simulating"), BarColumn(),
                                  TextColumn("{task.completed}/{task.total} steps"),
                                  TimeElapsedColumn(), TimeRemainingColumn(), transient=True)

@@ -43,8 +43,9 @@ Measurement
 * Mohr–Coulomb line τ = c + σ tan φ through the peaks by least squares
   (:func:`plugdem.experiments.mohr_coulomb.fit_mohr_coulomb`): φ, c, R².
 * Quasi-static check: the inertial number I = γ̇ d̄ sqrt(ρ_p / σ_n) with γ̇ = v / (10 d̄)
-  (a shear band of ten mean diameters), which must stay ≪ 1e-2 (GDR MiDi 2004,
-  doi:10.1140/epje/i2003-10153-0); ``info["inertial_number_max"]``.
+  (a shear band of ten mean diameters), which must stay ≪ 1e-2; ``info["quasi_static"]``
+  is I < 1e-3, the quasi-static regime of GDR MiDi (2004), doi:10.1140/epje/i2003-10153-0
+  (standard: I ≈ 1e-5; quick, sheared at 80 mm/s: I ≤ 8.3e-4).
 """
 
 from __future__ import annotations
@@ -83,7 +84,7 @@ STUDY_NORMAL_STRESSES_KPA = (50.0, 100.0, 150.0, 200.0)
 #: ``quick``: a smaller box of coarser particles sheared faster (tests, demos);
 #: ``standard``: the study's apparatus and rate
 QUICK = {"diameter_mm": 24.0, "height_mm": 12.0, "n_segments": 32, "particle_scale": 2.0,
-         "shear_speed_mm_s": 100.0, "consolidation_s": 0.15, "settle_time_s": 0.3,
+         "shear_speed_mm_s": 80.0, "consolidation_s": 0.15, "settle_time_s": 0.3,
          "servo_max_speed_mm_s": 100.0}
 STANDARD = {"diameter_mm": 61.8, "height_mm": 20.0, "n_segments": 48, "particle_scale": 1.0,
             "shear_speed_mm_s": 1.0, "consolidation_s": 0.3, "settle_time_s": 1.0,
@@ -284,7 +285,7 @@ class DirectShear(Experiment):
         """What the prepared specimen depends on (the specimen-cache key)."""
         c = self._cfg
         return {
-            "builder_version": 8,  # bump when _build changes
+            "builder_version": 9,  # bump when _build changes
             "box_mm": [c.diameter_mm, c.height_mm, c.gap_mm], "n_segments": c.n_segments,
             "particle_scale": c.particle_scale, "substrate_psd": pre["substrate_psd"],
             "materials": {k: pre["materials"][k] for k in (SUBSTRATE, STEEL)},
@@ -308,19 +309,20 @@ class DirectShear(Experiment):
 
         c, g = self._cfg, self._geometry()
         box = split_shear_box(2 * g["R"], g["H"], g["gap"], c.n_segments,
-                              upper_extension=g["ext"], n_height=self._n_height)
+                              upper_extension=g["ext"], n_height=1)
         z_lo, z_up = box.shear_plane_z - 0.5 * g["gap"], box.shear_plane_z + 0.5 * g["gap"]
         # split_shear_box's rings are sheets of no thickness: without the faces of a real
         # ring's wall the upper ring's edge squeezes particles out of the specimen on the
         # trailing side. Flat flanges, wider than any allowed travel (D/4), close the gap.
         flange = g["R"] + 2 * psd_d_max
-        lower = cylinder([0, 0, 0], g["R"], z_lo, c.n_segments, n_height=self._n_height).merged(
+        lower = cylinder([0, 0, 0], g["R"], z_lo, c.n_segments, n_height=1).merged(
             annulus(g["R"], g["R"] + flange, z_lo, c.n_segments), weld=True)
         upper = box.upper.merged(annulus(g["R"], g["R"] + flange, z_up, c.n_segments,
                                          up=False), weld=True)
         sim.add_plane([0, 0, 0], [0, 0, 1], material=STEEL, name="floor")
         sim.add_mesh(lower, material=STEEL, name="lower_ring")
         sim.add_mesh(upper, material=STEEL, name="upper_ring")
+        self._ring_center0 = sim.walls["upper_ring"].center.copy()
         return box
 
     def _domain(self, d_max: float):
@@ -356,13 +358,15 @@ class DirectShear(Experiment):
         # the test's time step: soft Hertz contacts under 50-200 kPa need ≈ 0.05 T_R
         mat = next(m for m in sim.materials if m.name == SUBSTRATE)
         t_r = rayleigh_time(float(p.radii.min()), mat.density, mat.G, mat.poisson)
-        test = simulation_from(prep, domain=domain, threads=self._threads,
+        test = simulation_from(prep, domain=domain, threads=self._threads, on_escape="remove",
                                dt=c.dt_rayleigh_fraction * t_r)
         self._walls(test, psd.d_max_m)
         test.add_particles(p.positions, p.radii, material=SUBSTRATE,
                            contact_radii=p.contact_radii)
         self._add_plate(test)
+        self._lost = 0
         hold = self._hold(test, c.preparation_stress_kpa * 1e3, max_s=1.0)
+        hold["particles_lost"] = self._lost
         compacted_h = float(test.walls["plate"].center[2])
         # the plate stays on (a sudden unloading would throw the top layers off)
         return test, {"fill": rep.as_dict(), "loose_height_m": loose_h,
@@ -417,6 +421,28 @@ class DirectShear(Experiment):
                             radius=g["R_in"] - 0.25 * d_min, n_segments=c.n_segments),
                      material=STEEL, name="plate")
 
+    def _cull(self, sim: Simulation) -> int:
+        """Remove the spheres that have left the specimen: centre above the loading
+        plate, or outside both rings (the lower one at the origin, the upper one shifted
+        with its travel). The soft substrate (G = 1 MPa) under 50–200 kPa takes overlaps
+        of a large fraction of a radius, so now and then a sphere is squeezed through the
+        plate–ring gap or through a ring's (two-sided, zero-thickness) sheet, like
+        material extruding from a real box; it is counted in ``particles_lost``."""
+        g = self._geometry()
+        p = sim.particles
+        x = p.positions
+        shift = sim.walls["upper_ring"].center - self._ring_center0
+        rho_lo = np.hypot(x[:, 0], x[:, 1])
+        rho_up = np.hypot(x[:, 0] - shift[0], x[:, 1] - shift[1])
+        out = np.minimum(rho_lo, rho_up) > g["R"]
+        if "plate" in sim.walls:
+            out |= x[:, 2] > sim.walls["plate"].center[2]
+        n = int(out.sum())
+        if n:
+            sim.remove_particles(p.ids[out])
+            self._lost += n
+        return n
+
     def _hold(self, sim: Simulation, sigma_pa: float, *, max_s: float, vtk=None) -> dict:
         """Hold σ A on the loading plate with the servo until, over the last 5 ms, the load
         stayed within 2 % of the target and the plate moved slower than 5 % of the shear
@@ -437,8 +463,8 @@ class DirectShear(Experiment):
             return bool(np.all(ok) and np.all(np.abs(h["velocity"][recent]) < v_still))
 
         check = max(1, int(round(0.001 / sim.dt)))
-        sim.run(duration=max_s, until=held, check_every=check, vtk=vtk,
-                progress=self.progress)
+        sim.run(duration=max_s, until=held, check_every=check, vtk=vtk, callback=self._cull,
+                every=self._cfg.probe_every_steps, progress=self.progress)
         track = servo.tracking_error(since=sim.time - window)
         track["held"] = bool(held(sim))
         track["time_s"] = sim.time - t0
@@ -454,14 +480,17 @@ class DirectShear(Experiment):
         build_s = time.perf_counter() - t0
         sim = reloaded(sim, hit, str(cache_root()))
         sim.threads = self._threads
+        self._ring_center0 = sim.walls["upper_ring"].center.copy()
+        self._lost = 0
         apply_run_parameters(sim, pre)
         n_bonds = 0
         if c.bonded and c.bond_stage == "filled":
             n_bonds = bond_by_contact_radius(sim)
         p = sim.particles
         sub = p.materials == SUBSTRATE
-        r = p.radii[sub]
-        d_mean = float(np.mean(2 * r))
+        n_particles = int(sub.sum())
+        d_mean = float(np.mean(2 * p.radii[sub]))
+        mass = float(np.sum(p.masses[sub]))
         sigma = sigma_kpa * 1e3
         vtk = None
         if self.vtk:
@@ -500,6 +529,7 @@ class DirectShear(Experiment):
                                                 "plate_z_m", "kinetic_energy_j")}
 
         def probe(s: Simulation) -> None:
+            self._cull(s)
             rec["time_s"].append(s.time - t_start)
             rec["displacement_m"].append(float(ring.center[0]) - x_ring0)
             rec["ring_fx_n"].append(float(ring.force[0]))
@@ -515,7 +545,6 @@ class DirectShear(Experiment):
                 vtk=vtk, progress=self.progress)
         shear_wall_s = time.perf_counter() - t_wall
         cv = {k: np.asarray(val, float) for k, val in rec.items()}
-        mass = float(np.sum(p.masses[sub]))
         ke_max = float(cv["kinetic_energy_j"].max()) / (mass * v**2 / 2)
         if ke_max > 1e3:
             raise RuntimeError(
@@ -546,14 +575,14 @@ class DirectShear(Experiment):
                        "lower_ring_shear_stress_kpa": cv["lower_fx_n"] / a / 1e3,
                        "plate_height_mm": cv["plate_z_m"] * 1e3, "time_s": cv["time_s"]},
             "info": {
-                "particles": int(sub.sum()), "bonds": n_bonds,
+                "particles": n_particles, "bonds": n_bonds,
                 "bonds_broken": int(sim.bonds.n_broken) if n_bonds else 0,
                 "mean_diameter_m": d_mean, "dt_s": sim.dt,
                 "consolidated_height_m": h_cons, "consolidation": consolidation,
                 "shear_normal_stress_mean_rel_error": float(
                     np.mean(np.abs(sig[moving] - sigma)) / sigma) if moving.any() else math.nan,
                 "servo": self._servo_gain(sim, sigma, 25), "inertial_number": inertial,
-                "kinetic_energy_max_rel": ke_max,
+                "kinetic_energy_max_rel": ke_max, "particles_lost": self._lost,
                 "specimen_from_cache": hit, "specimen_build_wall_s": build_s,
                 "shear_wall_s": shear_wall_s, "build": build_info,
                 "smoothing_window_samples": window,
@@ -599,8 +628,10 @@ class DirectShear(Experiment):
             "shear_force": "−(F_x on upper ring + F_x on loading plate); the plate moves with "
                            "the upper ring",
             "area": "overlap area A(δ)" if c.area_correction else "nominal area π D²/4",
-            "quasi_static_note": (f"inertial number I = γ̇ d̄ sqrt(ρ/σ_n), γ̇ = v/(10 d̄): "
-                                  f"max {i_max:.2e} ({'≪' if i_max < 1e-3 else 'not ≪'} 1e-2)"),
+            "quasi_static_note": (
+                f"inertial number I = γ̇ d̄ sqrt(ρ/σ_n), γ̇ = v/(10 d̄): max {i_max:.2e}; "
+                + ("quasi-static (I < 1e-3, ≪ 1e-2)" if i_max < 1e-3 else
+                   "NOT quasi-static (I ≥ 1e-3): lower shear_speed_mm_s")),
         }
         result = Result(self.name, responses, curves=curves, info=info)
         if self.plots:

@@ -149,7 +149,7 @@ def plot_pile(positions, radii, angle: PileAngle, path, *, floor_z: float = 0.0,
         ax.plot(sign * rline * 1e3, (icpt + slope * rline) * 1e3, color="#1f4e79", lw=1.5)
     ax.axhline(0, color="0.3", lw=1)
     ax.set_aspect("equal")
-    lim = np.abs((x[:, 0] - cx)).max() * 1e3 * 1.05
+    lim = np.abs(x[:, 0] - cx).max() * 1e3 * 1.05
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-1, angle.height_m * 1e3 * 1.3 + 1)
     ax.set_xlabel("radial position (mm)")

@@ -12,7 +12,8 @@
 Rest: kinetic energy / (Σ m g d̄) < ``rest_ke_ratio`` (checked every 5 ms), or
 ``max_rest_time_s``. Angle: :func:`plugdem.experiments.pile.measure_repose_angle`.
 The tray is a square steel plate of side ``tray_diameter``; spheres that roll off its
-edge leave the domain and are removed (counted in the result). The filled funnel/tube is a preparation cached per geometry and seed with the
+edge leave the domain and are removed (counted in the result). The filled funnel/tube
+is a preparation cached per geometry and seed with the
 preparation parameters (the preset's), and the parameters under calibration are applied
 when the outlet opens or the tube lifts. ``quick`` uses fewer particles (and smaller
 geometry) — see ``QUICK`` and ``STANDARD``.
@@ -75,7 +76,8 @@ class Repose(Experiment):
                  lift_speed: float | None = None, funnel_top_diameter: float | None = None,
                  funnel_outlet_diameter: float | None = None, funnel_height: float | None = None,
                  drop_height: float | None = None, tray_diameter: float | None = None,
-                 size_scale: float | None = None, rest_ke_ratio: float = 1e-6, max_rest_time_s: float = 3.0,
+                 size_scale: float | None = None, rest_ke_ratio: float = 1e-6,
+                 max_rest_time_s: float = 3.0,
                  n_sectors: int = 8, flank=(0.2, 0.8), **kw):
         super().__init__(**kw)
         if method not in STANDARD:

@@ -82,11 +82,11 @@ SUBSTRATE, STEEL = "substrate", "steel"
 #: configurations: ``quick`` (tests, demos; coarse particles, faster tilt) and
 #: ``standard`` (the study's set-up: real particle sizes, 5 °/s)
 QUICK = {"bed_length_mm": 30.0, "bed_width_mm": 30.0, "bed_height_mm": 8.0,
-         "particle_scale": 2.0, "tilt_rate_deg_s": 20.0, "relax_s": 0.05,
-         "settle_time_s": 0.3}
+         "particle_scale": 2.0, "tilt_rate_deg_s": 30.0, "relax_s": 0.05,
+         "settle_time_s": 0.3, "sustain_s": 0.05}
 STANDARD = {"bed_length_mm": 40.0, "bed_width_mm": 40.0, "bed_height_mm": 10.0,
             "particle_scale": 1.0, "tilt_rate_deg_s": 5.0, "relax_s": 0.1,
-            "settle_time_s": 1.0}
+            "settle_time_s": 1.0, "sustain_s": 0.1}
 
 
 class SlideSettings(BaseModel):
@@ -105,7 +105,7 @@ class SlideSettings(BaseModel):
     displacement_threshold_d: float = Field(default=1.0, gt=0,
                                             description="u threshold in mean diameters")
     velocity_threshold_mm_s: float = Field(default=1.0, gt=0)
-    sustain_s: float = Field(default=0.1, ge=0)
+    sustain_s: float = Field(ge=0)
     downslope_margin_mm: float = Field(default=20.0, gt=0,
                                        description="plate between the bed and the hinge")
     relax_s: float = Field(ge=0, description="relaxation after the frame is removed (s)")
@@ -240,7 +240,7 @@ class Slide(Experiment):
                  bed_height_mm: float | None = None, particle_scale: float | None = None,
                  tilt_rate_deg_s: float | None = None, max_angle_deg: float = 75.0,
                  bonded: bool = True, displacement_threshold_d: float = 1.0,
-                 velocity_threshold_mm_s: float = 1.0, sustain_s: float = 0.1,
+                 velocity_threshold_mm_s: float = 1.0, sustain_s: float | None = None,
                  downslope_margin_mm: float = 20.0, relax_s: float | None = None,
                  sample_every_s: float = 0.002, settle_time_s: float | None = None,
                  settle_ke_ratio: float = 1e-5, solid_fraction_guess: float = 0.6,
@@ -249,13 +249,13 @@ class Slide(Experiment):
         given = {"bed_length_mm": bed_length_mm, "bed_width_mm": bed_width_mm,
                  "bed_height_mm": bed_height_mm, "particle_scale": particle_scale,
                  "tilt_rate_deg_s": tilt_rate_deg_s, "relax_s": relax_s,
-                 "settle_time_s": settle_time_s}
+                 "settle_time_s": settle_time_s, "sustain_s": sustain_s}
         defaults = QUICK if self.quick else STANDARD
         resolved = {k: (defaults[k] if v is None else v) for k, v in given.items()}
         cfg = SlideSettings(max_angle_deg=max_angle_deg, bonded=bonded,
                             displacement_threshold_d=displacement_threshold_d,
                             velocity_threshold_mm_s=velocity_threshold_mm_s,
-                            sustain_s=sustain_s, downslope_margin_mm=downslope_margin_mm,
+                            downslope_margin_mm=downslope_margin_mm,
                             sample_every_s=sample_every_s, settle_ke_ratio=settle_ke_ratio,
                             solid_fraction_guess=solid_fraction_guess, **resolved)
         for k, v in cfg.model_dump().items():

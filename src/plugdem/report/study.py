@@ -1,0 +1,135 @@
+"""The reference study's targets and simulated results (``shared/spec/PAPER.md`` §1, §3),
+set beside a campaign's own verified values.
+
+A study quantity is matched to a campaign by **response name**: the first block (in
+plan order) with a response of one of the quantity's names. Names used by one
+experiment only (``peak_force_n``, …) match only in a block of that experiment. The
+campaign's value is the block's verification (its last ``verify`` stage, or the
+verification of an adopted ``bayes`` stage); a ``bayes`` stage's verification at its
+posterior mode is listed beside it. The study's validation run of the composite
+(4.45 N) is matched to a ``check`` stage that measures the yield force. A quantity no
+block measures is reported "not run".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class StudyQuantity:
+    key: str
+    label: str
+    units: str
+    target: float
+    simulated: float | None
+    error_percent: float | None
+    names: tuple[str, ...]  # response names that match in any block
+    local_names: tuple[str, ...] = ()  # names that match only in ``experiments``
+    experiments: tuple[str, ...] = ()
+    check: bool = False  # matched to a check stage (the validation run)
+    note: str = ""
+
+
+STUDY = (
+    StudyQuantity("root_shear", "single-root shear force", "N", 2.84, 2.82, 0.70,
+                  ("root_shear_force_n", "root_shear_force_N", "root_peak_force_n"),
+                  ("peak_force_n", "peak_shear_force_n", "shear_force_n", "max_force_n"),
+                  ("root_shear",), note="§3.1: PB → ascent → BBD → optimum"),
+    StudyQuantity("repose", "angle of repose", "deg", 45.19, 44.08, 2.46,
+                  ("angle_of_repose_deg", "repose_angle_deg"), note="§3.2: CCD"),
+    StudyQuantity("sliding", "substrate–steel sliding angle", "deg", 24.35, 23.79, 2.30,
+                  ("sliding_angle_deg",), note="§3.3: CCD"),
+    StudyQuantity("phi", "internal friction angle φ", "deg", 23.89, 23.26, 2.64,
+                  ("friction_angle_deg", "internal_friction_angle_deg"),
+                  note="§3.4: hand iteration of bond stiffness"),
+    StudyQuantity("cohesion", "cohesion c", "kPa", 11.59, None, None,
+                  ("cohesion_kpa",), note="§3.4: not reported by the study"),
+    StudyQuantity("yield", "composite yield force", "N", 4.27, 4.34, 1.64,
+                  ("yield_force_n", "yield_force_N", "yield_limit_n"),
+                  note="§3.5: steepest ascent, best run 7"),
+    StudyQuantity("validation", "composite yield force, validation run", "N", 4.27, 4.45,
+                  4.22, ("yield_force_n", "yield_force_N", "yield_limit_n"), check=True,
+                  note="§3.5: a later validation run"),
+)
+
+
+def _names(q: StudyQuantity, experiment: str) -> set[str]:
+    names = {n.lower() for n in q.names}
+    if experiment in q.experiments:
+        names |= {n.lower() for n in q.local_names}
+    return names
+
+
+def _verification(block, name: str) -> tuple[dict | None, str]:
+    for st in reversed(block.stages):
+        r = st.result
+        if not r:
+            continue
+        if st.type == "verify" and name in (r.get("responses") or {}):
+            return r["responses"][name], f"{block.label}/{st.label}"
+        if st.type == "bayes" and r.get("adopted") and name in (
+                (r.get("verification") or {}).get("responses") or {}):
+            return r["verification"]["responses"][name], f"{block.label}/{st.label} (adopted)"
+    return None, ""
+
+
+def _bayes(block, name: str) -> tuple[dict | None, str]:
+    for st in reversed(block.stages):
+        r = st.result
+        if st.type == "bayes" and r and name in ((r.get("verification") or {})
+                                                 .get("responses") or {}):
+            return r["verification"]["responses"][name], f"{block.label}/{st.label}"
+    return None, ""
+
+
+def match(data) -> list[dict[str, Any]]:
+    """One row per study quantity (see the module docstring)."""
+    rows = []
+    for q in STUDY:
+        row: dict[str, Any] = {"quantity": q, "status": "not run", "block": None,
+                               "response": None, "plan_target": None, "measured": None,
+                               "where": "", "bayes": None, "bayes_where": ""}
+        for block in data.blocks:
+            names = _names(q, block.experiment)
+            if q.check:
+                for st in block.stages:
+                    r = st.result
+                    if st.type != "check" or not r:
+                        continue
+                    hit = next((n for n in (r.get("responses") or {}) if n.lower() in names),
+                               None)
+                    if hit:
+                        row.update(status="measured", block=block.label, response=hit,
+                                   measured=r["responses"][hit],
+                                   where=f"{block.label}/{st.label}")
+                        break
+                if row["block"]:
+                    break
+                continue
+            responses = [r.name for r in block.spec.responses] if block.spec else []
+            hit = next((n for n in responses if n.lower() in names), None)
+            if hit is None:
+                continue
+            spec = block.response_spec(hit)
+            row.update(block=block.label, response=hit,
+                       plan_target=spec.target if spec else None)
+            ver, where = _verification(block, hit)
+            if ver is not None:
+                row.update(status="verified", measured=ver, where=where)
+            else:
+                row["status"] = ("stages not finished" if any(s.row is None or
+                                                              s.status != "done"
+                                                              for s in block.stages)
+                                 else "no verification stage")
+            row["bayes"], row["bayes_where"] = _bayes(block, hit)
+            break
+        rows.append(row)
+    return rows
+
+
+def error_vs_study(q: StudyQuantity, mean: float | None) -> float | None:
+    if mean is None or not q.target:
+        return None
+    return 100.0 * (mean - q.target) / q.target
