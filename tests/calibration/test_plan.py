@@ -24,7 +24,8 @@ def problems(raw) -> str:
 def test_shipped_standin_plan_loads_and_uses_every_stage():
     plan = load_plan(example_plans()["standin"])
     types = {s.type for b in plan.calibration for s in b.stages}
-    assert types == {"screening", "ascent", "rsm", "optimise", "verify", "joint", "check"}
+    assert types == {"screening", "ascent", "rsm", "optimise", "verify", "joint", "check",
+                     "bayes"}
     assert plan.block("slide").use_calibrated == ["angle"]
     assert plan.preset_location().endswith("presets/standin.toml")
 

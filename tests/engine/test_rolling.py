@@ -177,7 +177,9 @@ def _spin_on_floor(model, limit, w0=20.0):
 
 
 def test_edem_limit_reversal_stops_spin_exactly():
-    """rolling_limit_reversal on: ω_z decays at μ_r m g a / I, reaches exactly 0 and stays."""
+    """rolling_limit_reversal on: ω_z decays at μ_r m g a / I, reaches 0 (to round-off:
+    the cap's torque −Iω/Δt brings ω to 0 or to a residue ~1e-16 ω, depending on the
+    machine's rounding) and stays there without chatter."""
     sim, alpha, rec = _spin_on_floor("edem_standard", limit=True)
     t, w = rec["t"], rec["w"][:, 2]
     t_stop = 20.0 / alpha
@@ -185,7 +187,7 @@ def test_edem_limit_reversal_stops_spin_exactly():
     assert np.polyfit(t[early], w[early], 1)[0] == pytest.approx(-alpha, rel=0.01)
     late = t > t_stop + 2 * sim.dt
     assert late.sum() > 50
-    assert np.all(w[late] == 0.0)
+    assert np.all(np.abs(w[late]) <= 1e-12 * 20.0)
 
 
 def test_edem_without_limit_chatters_at_one_step_torque():

@@ -42,7 +42,7 @@ def test_every_stage_ran(campaign):
         stages = {(s["block"], s["stage"]): s for s in store.stages()}
         assert {s["status"] for s in stages.values()} == {"done"}
         assert {s["type"] for s in stages.values()} == {
-            "screening", "ascent", "rsm", "optimise", "verify", "joint", "check"}
+            "screening", "ascent", "rsm", "optimise", "verify", "joint", "check", "bayes"}
         screening = stages[("angle", "screening")]["result"]
         assert screening["selected"] == ["x.a", "x.b"]  # |effects| 6 and 4 > 1 (c)
         ascent = stages[("angle", "ascent")]["result"]
@@ -95,11 +95,11 @@ def test_status_command(campaign):
     res = CliRunner().invoke(cli(), ["status", str(out), "--json"])
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
-    assert data["state"] == "done" and data["totals"]["done"] == 59
+    assert data["state"] == "done" and data["totals"]["done"] == 88
     assert [s["stage"] for s in data["blocks"][0]["stages"]] == [
         "screening", "ascent", "rsm", "optimise", "verify"]
     human = CliRunner().invoke(cli(), ["status", str(out)])
-    assert "angle" in human.stdout and "59 done" in human.stdout
+    assert "angle" in human.stdout and "88 done" in human.stdout
     assert CliRunner().invoke(cli(), ["status", str(out / "nope")]).exit_code == 2
 
 

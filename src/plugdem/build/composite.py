@@ -91,8 +91,10 @@ def _scaled_psd(psd: DiscretePSD, scale: float) -> DiscretePSD:
 
 def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_scale: float = 2.5,
                   root_mode: str = "packed", root_sphere_diameter: float = 1e-3,
-                  fill_excess: float = 0.25, remove_cell: bool = True,
-                  settle_damping: float = 0.7, settle_ke_ratio: float = 1e-5) -> dict:
+                  fill_excess: float = 0.15, fill_solid_fraction: float = 0.5,
+                  remove_cell: bool = True,
+                  settle_damping: float = 0.7, settle_ke_ratio: float = 1e-4,
+                  settle_max_time_s: float = 0.4) -> dict:
     """The settings that define a composite (the specimen cache's key).
 
     Args:
@@ -100,12 +102,18 @@ def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_sc
         quick: scale the particles up by ``quick_scale`` (see the module docstring).
         root_mode: ``"packed"`` or ``"chain"`` (:func:`plugdem.build.root.build_root`).
         root_sphere_diameter: the root's packing sphere diameter (m), before scaling.
-        fill_excess: substrate inserted beyond the estimated need (fraction).
+        fill_excess: substrate inserted beyond the estimated need (fraction); the excess
+            is struck off.
+        fill_solid_fraction: the settled solid fraction the need is estimated with (the
+            broccoli substrate settles at ≈ 0.45 in the cell).
         remove_cell: take the cell away and stand the plug on a steel floor.
         settle_damping: Cundall local damping while the substrate settles (preparation
             only; the composite's own damping is the preset's, 0).
         settle_ke_ratio: the settling criterion, kinetic energy / (Σ m g d̄)
-            (:mod:`plugdem.build.settle`).
+            (:mod:`plugdem.build.settle`). Beds of this engine level off at about 1e-4
+            (the smallest spheres keep rattling at a few cm/s), so the default is 1e-4.
+        settle_max_time_s: the longest settling (simulated s) after insertion; after
+            the strike-off a quarter of it.
     """
     pre = load_preset(preset) if isinstance(preset, str) else preset
     keep = {k: pre[k] for k in ("materials", "interactions", "bonds", "contact_radius_scale",
@@ -115,15 +123,19 @@ def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_sc
     for name, val, lo, hi in (("quick_scale", quick_scale, 1.0, 10.0),
                               ("root_sphere_diameter", root_sphere_diameter, 1e-5, 0.05),
                               ("fill_excess", fill_excess, 0.0, 5.0),
+                              ("fill_solid_fraction", fill_solid_fraction, 0.2, 0.74),
                               ("settle_damping", settle_damping, 0.0, 0.95),
-                              ("settle_ke_ratio", settle_ke_ratio, 1e-12, 1e-2)):
+                              ("settle_ke_ratio", settle_ke_ratio, 1e-12, 1e-2),
+                              ("settle_max_time_s", settle_max_time_s, 1e-3, 10.0)):
         if not lo <= val <= hi:
             raise ValueError(f"plug: {name} must be in [{lo:g}, {hi:g}], got {val!r}")
     return {"recipe": RECIPE_VERSION, "preset": keep, "quick": bool(quick),
             "quick_scale": float(quick_scale), "root_mode": root_mode,
             "root_sphere_diameter": float(root_sphere_diameter),
-            "fill_excess": float(fill_excess), "remove_cell": bool(remove_cell),
-            "settle_damping": float(settle_damping), "settle_ke_ratio": float(settle_ke_ratio)}
+            "fill_excess": float(fill_excess), "fill_solid_fraction": float(fill_solid_fraction),
+            "remove_cell": bool(remove_cell),
+            "settle_damping": float(settle_damping), "settle_ke_ratio": float(settle_ke_ratio),
+            "settle_max_time_s": float(settle_max_time_s)}
 
 
 def _quick_architecture(arch, scale: float):
@@ -196,7 +208,8 @@ def build_plug(settings: dict, seed: int = 0, progress: bool | None = None
     # container: the cell's walls extended upwards, enough for the loose fill
     v_cell = depth / 3 * (top**2 + bottom**2 + top * bottom)
     v_root = float(np.sum(4 / 3 * math.pi * root.radii**3))
-    solid_needed = (v_cell * 0.58 - v_root) * (1 + settings["fill_excess"])
+    solid_needed = (v_cell * settings["fill_solid_fraction"] - v_root) * (
+        1 + settings["fill_excess"])
     slope = (top - bottom) / (2 * depth)  # half-width growth per metre of height
     h = depth
     while True:
@@ -222,7 +235,7 @@ def build_plug(settings: dict, seed: int = 0, progress: bool | None = None
                solid_volume_m3=solid_needed, strike_off_z=depth,
                contact_radius_scale=contact_radius_scale(pre, "substrate"),
                settle_damping=settings["settle_damping"], ke_ratio=settings["settle_ke_ratio"],
-               progress=progress)
+               max_settle_time_s=settings["settle_max_time_s"], progress=progress)
     pp = prep.particles
     sub = pp.materials == "substrate"
     prep_dt = prep.dt

@@ -408,7 +408,10 @@ class Campaign:
                     adopted = None
             if out.type == "bayes":
                 outcome.bayes[stage.label] = _bayes_summary(out.result)
-                if out.adopt and out.result.get("verification"):
+                # its verification stands for the block when adopted, or when the block
+                # has no other (the summary's table shows it)
+                if out.result.get("verification") and (out.adopt or
+                                                       outcome.verification is None):
                     outcome.verification = out.result["verification"]
             if out.type == "joint":
                 outcome.joint[stage.label] = {k: out.result[k] for k in (

@@ -634,6 +634,10 @@ class DirectShear(Experiment):
                    "NOT quasi-static (I ≥ 1e-3): lower shear_speed_mm_s")),
         }
         result = Result(self.name, responses, curves=curves, info=info)
+        if self.vtk:
+            for s in c.normal_stresses_kpa:
+                result.files[f"vtk_{_key(s)}"] = os.path.join(
+                    self.out_dir, f"vtk_direct_shear_{_key(s)}")
         if self.plots:
             result.files["plot"] = self._plot(result, os.path.join(self.out_dir,
                                                                    "direct_shear.png"))

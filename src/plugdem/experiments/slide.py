@@ -61,7 +61,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.spatial import cKDTree
 
-from plugdem.build.cache import cached
+from plugdem.build.cache import cache_root, cached
 from plugdem.build.fill import fill
 from plugdem.build.psd import DiscretePSD
 from plugdem.build.regions import BoxRegion
@@ -339,7 +339,7 @@ class Slide(Experiment):
                                       lambda: self._build(base, pre, seed),
                                       use_cache=self._use_cache)
         build_s = time.perf_counter() - t0
-        sim = reloaded(sim, hit, str(_scratch()))
+        sim = reloaded(sim, hit, str(cache_root()))
         sim.threads = self._threads
         apply_run_parameters(sim, pre)
         n_bonds = bond_by_contact_radius(sim) if c.bonded else 0
@@ -479,8 +479,3 @@ class Slide(Experiment):
         plt.close(fig)
         return path
 
-
-def _scratch():
-    from plugdem.build.cache import cache_root
-
-    return cache_root()

@@ -31,9 +31,9 @@ def render_bayes(b, blk, st, r: dict[str, Any]) -> None:
     units = r.get("param_units") or {}
     new = sum(len(x["proposals"]) for x in r.get("rounds", []))
     b.add(H.note(
-        f"Gaussian-process surrogates of {r['n_runs_fitted']} runs ({r['used_runs']} from "
-        f"stages {', '.join(r['used_stages'])}" + (f", {new} proposed by the stage" if new
-                                                   else "") + "); targets: "
+        f"Gaussian-process surrogates of {r['n_runs_fitted']} runs (stored runs of stages "
+        f"{', '.join(r['used_stages'])}" + (f", plus {new} proposed by this stage" if new
+                                            else "") + "); targets: "
         + ", ".join(f"{n} = {H.fmt(t)} ± {H.fmt(r['spreads'].get(n))}"
                     for n, t in r["targets"].items() if t is not None)
         + f". Prior: uniform on {r.get('prior_bounds_source', 'the factors’ ranges')}"
@@ -198,7 +198,7 @@ def render_bayes(b, blk, st, r: dict[str, Any]) -> None:
                      f"{d.get('n_samples')} samples; acceptance "
                      f"{H.fmt(d.get('acceptance_fraction_mean'), 2)}; τ_max "
                      f"{H.fmt(max(tau.values()) if tau else None, 3)}; ESS ≈ "
-                     f"{H.fmt(d.get('effective_sample_size'), 3)}; converged: "
+                     f"{d.get('effective_sample_size') or 0:.0f}; converged: "
                      f"{'yes' if d.get('converged') else 'NO'}."))
     if files.get("traces"):
         b.add(b.figure("traces", lambda: ArtefactImage(files["traces"]),

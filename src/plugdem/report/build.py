@@ -158,10 +158,13 @@ class ReportBuilder:
         if sec is not None:
             sec.figures.append(fid)
         src = rel
+        raw = png.read_bytes()
         if self.embed:
-            src = "data:image/png;base64," + base64.b64encode(png.read_bytes()).decode()
+            src = "data:image/png;base64," + base64.b64encode(raw).decode()
         extra = f' <a href="{escape(rel_svg)}">SVG</a>' if rel_svg and not self.embed else ""
-        return (f'<figure id="{fid}"><img src="{escape(src)}" alt="{escape(caption)}">'
+        size = _png_size(raw)  # shown at 100 CSS px per inch of the 150-dpi figure
+        width = f' width="{round(size[0] * 2 / 3)}"' if size else ""
+        return (f'<figure id="{fid}"><img src="{escape(src)}"{width} alt="{escape(caption)}">'
                 f"<figcaption><b>Figure {number}.</b> {escape(caption)}{extra}"
                 "</figcaption></figure>")
 
@@ -257,6 +260,15 @@ def _summary(b: ReportBuilder) -> None:
     b.end()
 
 
+def _bounds_text(b) -> str:
+    lo, hi = b
+    if math.isinf(lo) and math.isinf(hi):
+        return "none"
+    left = "(−∞" if math.isinf(lo) else f"[{lo:g}"
+    right = "∞)" if math.isinf(hi) else f"{hi:g}]"
+    return f"{left}, {right}"
+
+
 def _mean_sd(row: dict[str, Any], units: str = "") -> H.Cell:
     mean, sd, n = row.get("mean"), row.get("std"), row.get("n")
     if mean is None:
@@ -282,7 +294,7 @@ def _block(b: ReportBuilder, blk: BlockInfo, index: int) -> None:
                            "also sets"],
                           [(f.name, H.num(f.low), H.num(f.high), f.units or "—",
                             "log10" if f.log else "linear",
-                            f"[{H.fmt(f.physical_bounds[0])}, {H.fmt(f.physical_bounds[1])}]",
+                            _bounds_text(f.physical_bounds),
                             ", ".join(f"{p} (× {m:g})" for p, m in f.also.items()) or "—")
                            for f in spec.factors], caption="Factors (search ranges)"))
         if spec.responses:
@@ -390,5 +402,8 @@ def build_report(folder: str | Path, out: str | Path | None = None, *, embed: bo
     return ReportResult(out_html, b.fig_dir, b.sections, b.figures, b.warnings, embed)
 
 
-def _isfinite(v) -> bool:
-    return isinstance(v, int | float) and math.isfinite(v)
+def _png_size(raw: bytes) -> tuple[int, int] | None:
+    """(width, height) from a PNG's IHDR chunk."""
+    if raw[:8] != b"\x89PNG\r\n\x1a\n" or raw[12:16] != b"IHDR":
+        return None
+    return int.from_bytes(raw[16:20], "big"), int.from_bytes(raw[20:24], "big")

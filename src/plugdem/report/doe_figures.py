@@ -168,7 +168,7 @@ def contours(model, *, at_coded: np.ndarray, optimum_coded: np.ndarray | None,
             if optimum_coded is not None:
                 fi, fj = model.factors_[i], model.factors_[j]
                 ax.plot([fi.to_actual(optimum_coded[i])], [fj.to_actual(optimum_coded[j])],
-                        "*", ms=15, color=S.OPTIMUM, mec="white", mew=0.8, label="optimum")
+                        "*", ms=16, color=S.OPTIMUM, mec=S.INK, mew=0.7, label="optimum")
             ax.set_xlabel(_axis_label(model.factors_[i], units))
             ax.set_ylabel(_axis_label(model.factors_[j], units))
             if model.factors_[i].log:
@@ -219,8 +219,8 @@ def surfaces_3d(model, *, at_coded: np.ndarray, optimum_coded: np.ndarray | None
                 xo = np.log10(xo) if fi.log else xo
                 yo = np.log10(yo) if fj.log else yo
                 ax.plot([xo, xo], [yo, yo], [float(z.min()), zi], color=S.OPTIMUM, lw=1.2)
-                ax.scatter([xo], [yo], [zi], marker="*", s=220, color=S.OPTIMUM,
-                           edgecolor="white", depthshade=False)
+                ax.scatter([xo], [yo], [zi], marker="*", s=260, facecolors=S.OPTIMUM,
+                           edgecolors=S.INK, linewidths=0.6, depthshade=False)
             lx = _axis_label(model.factors_[i], units)
             ly = _axis_label(model.factors_[j], units)
             ax.set_xlabel(("log10 " if model.factors_[i].log else "") + lx, fontsize=8.5)
@@ -228,7 +228,8 @@ def surfaces_3d(model, *, at_coded: np.ndarray, optimum_coded: np.ndarray | None
             ax.set_zlabel(S.label(model.response_name_, response_units), fontsize=8.5)
             ax.tick_params(labelsize=7.5)
             ax.view_init(elev=26, azim=-125)
-        fig.subplots_adjust(left=0.0, right=0.97, bottom=0.05, top=0.97, wspace=0.12)
+        fig.subplots_adjust(left=0.02, right=0.95, bottom=0.05, top=0.97, wspace=0.15)
+        fig.plugdem_tight = True  # 3-D axes' labels stick out of their boxes
     return fig
 
 

@@ -106,6 +106,8 @@ class ArtefactImage:
 
 Spec = CurveSpec | FamilySpec | MohrCoulombSpec | PileSpec | BondSpec
 
+STUDY_PHI_DEG, STUDY_COHESION_KPA = 23.89, 11.59  # shared/spec/PAPER.md §1
+
 _DISP = (("displacement_mm", 1.0), ("platen_displacement_mm", 1.0), ("displacement_m", 1e3))
 _FORCE = (("force_n", 1.0), ("force_N", 1.0), ("platen_force_n", 1.0), ("force", 1.0))
 
@@ -300,7 +302,7 @@ def _mohr_coulomb(spec: MohrCoulombSpec, runs: list[RunCurves]):
         return None
     sig, tau = run.pick(spec.sigma)[0], run.pick(spec.tau)[0]
     phi, c = run.response(spec.phi), run.response(spec.cohesion)
-    from plugdem.experiments.mohr_coulomb import fit_mohr_coulomb, table3_measured
+    from plugdem.experiments.mohr_coulomb import table3_measured
 
     with S.styled():
         fig = S.figure(6.0, 4.2)
@@ -313,15 +315,14 @@ def _mohr_coulomb(spec: MohrCoulombSpec, runs: list[RunCurves]):
                     label=f"fit: φ = {phi:.2f}°, c = {c:.2f} kPa")
         try:
             ms, mt = table3_measured()
-            fit = fit_mohr_coulomb(ms, mt)
             ax.plot(ms / 1e3, mt / 1e3, "s", mfc="none", mec=S.TARGET, mew=1.5, ms=7,
                     label="measured (study, Table 3)")
-            ax.plot(grid, fit.cohesion_pa / 1e3 + grid * math.tan(math.radians(
-                fit.friction_angle_deg)), color=S.TARGET, ls="--",
-                label=f"study: φ = {fit.friction_angle_deg:.2f}°, c = "
-                      f"{fit.cohesion_pa / 1e3:.2f} kPa")
-        except (OSError, ValueError, AttributeError):
+        except (OSError, ValueError):
             pass
+        # the study's published line (a least-squares fit of Table 3 gives it)
+        ax.plot(grid, STUDY_COHESION_KPA + grid * math.tan(math.radians(STUDY_PHI_DEG)),
+                color=S.TARGET, ls="--", label=f"study: φ = {STUDY_PHI_DEG:.2f}°, c = "
+                                               f"{STUDY_COHESION_KPA:.2f} kPa")
         ax.set_xlim(0, s_max)
         ax.set_ylim(0, None)
         ax.set_xlabel("normal stress σ (kPa)")

@@ -24,6 +24,8 @@ def fmt(v: Any, digits: int = 4) -> str:
     if isinstance(v, float):
         if not math.isfinite(v):
             return "—"
+        if abs(v) < 1e-12:  # round-off of a zero (coded centre, path base)
+            return "0"
         if v != 0 and (abs(v) >= 10 ** (digits + 2) or abs(v) < 1e-4):
             return f"{v:.{max(digits - 1, 1)}e}"
         return f"{v:.{digits}g}"
@@ -73,9 +75,9 @@ def table(headers: Sequence[Any], rows: Iterable[Sequence[Any]], *, caption: str
 
     head = "".join(cell(h).render("th") for h in headers)
     body = "\n".join("<tr>" + "".join(cell(v).render() for v in r) + "</tr>" for r in rows)
-    cap = f"<caption>{caption}</caption>" if caption else ""
+    cap = f'<div class="tcap">{escape(caption)}</div>' if caption else ""
     ident = f' id="{escape(tid)}"' if tid else ""
-    return (f'<div class="table-wrap"><table class="{cls}"{ident}>{cap}<thead><tr>{head}'
+    return (f'{cap}<div class="table-wrap"><table class="{cls}"{ident}><thead><tr>{head}'
             f"</tr></thead><tbody>\n{body}\n</tbody></table></div>")
 
 
@@ -118,7 +120,8 @@ nav.toc ol { margin: 4px 0; padding-left: 20px; }
 nav.toc li { margin: 1px 0; }
 a { color: var(--accent); text-decoration: none; }
 a:hover { text-decoration: underline; }
-.table-wrap { overflow-x: auto; margin: 8px 0 14px; }
+.table-wrap { overflow-x: auto; margin: 2px 0 14px; }
+div.tcap { font-weight: 600; font-size: 13.5px; color: #333; margin-top: 12px; }
 table.data { border-collapse: collapse; font-size: 13.5px; font-variant-numeric: tabular-nums; }
 table.data caption { caption-side: top; text-align: left; font-weight: 600; padding: 4px 0;
                      color: #333; }

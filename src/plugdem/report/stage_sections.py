@@ -73,7 +73,8 @@ def design_table(b, blk: BlockInfo, result: dict[str, Any], responses: list[str]
             + [c for _, _, c in cols])
     desc = design.get("description") or design.get("summary", "")
     return (H.table(head, rows, caption=f"{caption}: {design.get('summary', '')}")
-            + (H.note(desc) if desc and desc != design.get("summary") else ""))
+            + (H.note(f"What the matrix alone reads as (plugdem.doe.describe): {desc}")
+               if desc and desc != design.get("summary") else ""))
 
 
 def anova_table(model: dict[str, Any]) -> str:

@@ -33,7 +33,7 @@ RC = {
     "xtick.labelsize": 9, "ytick.labelsize": 9, "axes.spines.top": False,
     "axes.spines.right": False, "axes.edgecolor": "#444444", "axes.linewidth": 0.8,
     "axes.titleweight": "normal", "axes.grid": False, "legend.frameon": False,
-    "savefig.bbox": "tight", "savefig.pad_inches": 0.06, "svg.fonttype": "none",
+    "svg.fonttype": "none",
     "figure.dpi": 100, "lines.linewidth": 1.6, "lines.markersize": 5,
 }
 DPI = 150
@@ -60,12 +60,14 @@ def save(fig, stem: Path, svg: bool = True) -> tuple[Path, Path | None]:
     """Write ``stem.png`` (and ``stem.svg``); returns the paths."""
     stem.parent.mkdir(parents=True, exist_ok=True)
     png = stem.with_suffix(".png")
+    kw = {"bbox_inches": "tight", "pad_inches": 0.1} if getattr(fig, "plugdem_tight", False) \
+        else {}
     with styled():
-        fig.savefig(png, dpi=DPI)
+        fig.savefig(png, dpi=DPI, **kw)
         out_svg = None
         if svg:
             out_svg = stem.with_suffix(".svg")
-            fig.savefig(out_svg)
+            fig.savefig(out_svg, **kw)
     return png, out_svg
 
 

@@ -194,6 +194,9 @@ def calibrate(
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
     example: Annotated[str | None, typer.Option(
         "--example", help="Run a plan shipped with plugdem (e.g. standin).")] = None,
+    report: Annotated[bool, typer.Option(
+        "--report/--no-report", help="Write the HTML report (DIR/report/report.html) at the "
+        "end; a report that fails is a warning, never a failed campaign.")] = True,
 ) -> None:
     """Run a calibration campaign: plan → runs → fits → optimum → verification."""
     from plugdem.calibration import Campaign, CampaignInputError, PlanError, load_plan
@@ -226,15 +229,29 @@ def calibrate(
     finally:
         reporter.close()
         executor.close()
+    report_path = report_error = None
+    if report:  # guarded: the campaign's outcome stands whatever the report does
+        from plugdem.report.cli import write_campaign_report
+
+        report_path, report_error = write_campaign_report(out)
     if as_json:
         from plugdem.runner.store import dumps
 
-        typer.echo(json.dumps(json.loads(dumps(result.to_dict())), indent=2))
+        doc = result.to_dict()
+        if report:
+            doc["report"] = {"html": str(report_path) if report_path else None,
+                             "error": report_error}
+        typer.echo(json.dumps(json.loads(dumps(doc)), indent=2))
     else:
         for table in _summary_tables(result):
             console.print(table)
         console.print(("error: " if result.exit_code else "") + result.message
                       if result.message else "")
+        if report_path is not None:
+            console.print(f"report written to {report_path}")
+    if report_error is not None:
+        typer.echo(f"warning: the report could not be written ({report_error}); the "
+                   f"campaign is unaffected: rerun `plugdem report {out}`", err=True)
     if result.exit_code and as_json:
         typer.echo(f"error: {result.message}", err=True)
     raise typer.Exit(result.exit_code)

@@ -1,0 +1,321 @@
+r"""Composite compression: the free-standing plug between a support and a top platen.
+
+Set-up (``docs/experiments/compression.md`` has the figure):
+
+* The specimen is the plug composite of :func:`plugdem.build.composite.plug` (root in
+  substrate, bonded, cell removed), rebuilt in the rig with the parameters under test
+  (:class:`~plugdem.build.composite.PlugSpecimen`: bonds re-made between the same
+  pairs with the run's bond parameters, stress-free).
+* ``support="inclined"`` (default; the study's "inclined loading platform"): the plug
+  lies on one lateral face on a steel platform inclined at the angle between two
+  opposite faces of the tapered plug, :math:`2\alpha` with
+  :math:`\tan\alpha = (t - b) / (2D)` (t, b the top and bottom sides, D the depth:
+  18.5° for the 128-cell cell), so that the opposite face is horizontal and the
+  horizontal top platen presses it flat. The wide (top) end points down the slope.
+  ``support="upright"``: the plug stands on its bottom face on a horizontal steel plate
+  and the platen presses its top face.
+* The specimen first relaxes under gravity on the support for ``relax_time_s`` (with
+  Cundall local damping ``relax_damping``, preparation only); then the top platen, a
+  steel plate starting ``initial_gap_m`` above the highest sphere, moves down at
+  ``platen_speed_m_s`` by ``initial_gap_m + max_displacement_m`` (local damping
+  ``local_damping`` during the test, 0 by default for EDEM parity).
+
+Measurement: the platen force :math:`F = F_{wall,z}` (the particles' push on the top
+platen, N) sampled every ``sample_every_m`` of platen travel; the displacement
+:math:`\delta` is the platen's travel beyond the highest sphere top after relaxation
+(δ = 0 where the platen reaches the specimen's highest point). The yield point, elastic
+slope and stages come from a polynomial fit of F(δ) for δ ≥ 0
+(:mod:`plugdem.experiments.yield_point`; degree, method and fractions are settings).
+
+Quasi-static loading: platen speeds of 10–50 mm/s are far below the substrate's wave
+speed (√(G/ρ) ≈ 43 m/s) and the inertial force of the specimen (mass × platen
+acceleration) is zero once the platen moves; ``docs/experiments/compression.md``
+reports the measured effect of halving the speed.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from plugdem.build.composite import PlugSpecimen, plug
+from plugdem.engine.motion import Translate
+from plugdem.experiments.base import Experiment, Response, Result, register
+from plugdem.experiments.yield_point import METHODS, find_yield, plot_yield
+from plugdem.presets import apply_params, load_preset, simulation_from
+
+SUPPORTS = ("inclined", "upright")
+
+#: quick: the quick composite (particles × 2.5), a fast platen; standard: the full-size
+#: composite (≈ 20k particles) and a slower platen
+QUICK = dict(platen_speed_m_s=0.05, max_displacement_m=8e-3, relax_time_s=0.02)
+STANDARD = dict(platen_speed_m_s=0.01, max_displacement_m=8e-3, relax_time_s=0.05)
+
+#: the study's Table 16 path (root–substrate static friction, bond stiffness, critical
+#: stress), as dotted preset parameters; "bonding stiffness" sets both the normal and
+#: shear stiffness per area, "critical stress" both critical stresses
+TABLE16_PARAMETERS = {
+    "static_friction": ["interactions.root-substrate.static_friction"],
+    "bonding_stiffness_n_per_m3": ["bonds.root-substrate.normal_stiffness_per_area",
+                                   "bonds.root-substrate.shear_stiffness_per_area"],
+    "critical_stress_pa": ["bonds.root-substrate.critical_normal_stress",
+                           "bonds.root-substrate.critical_shear_stress"],
+}
+
+
+def _positive(name: str, value, allowed: str = "> 0") -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"compression: {name} must be a number {allowed}, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"compression: {name} must be {allowed}, got {value!r}")
+    return v
+
+
+def rotation_y(angle_rad: float) -> np.ndarray:
+    """Right-handed rotation about +y by ``angle_rad``."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def cell_half_angle(cell: dict) -> float:
+    """α, the angle of a lateral face to the plug's axis (rad): tan α = (t − b)/(2D)."""
+    return math.atan2(cell["top_side"] - cell["bottom_side"], 2.0 * cell["depth"])
+
+
+@register("compression")
+class Compression(Experiment):
+    """Compression of the plug composite (see the module docstring).
+
+    Settings (SI units; ``None`` → the quick or standard value):
+        support: ``"inclined"`` (default) or ``"upright"``.
+        platen_speed_m_s: top platen speed (quick 0.05, standard 0.01 m/s).
+        max_displacement_m: platen travel beyond the specimen's top (8 mm).
+        relax_time_s: relaxation on the support before loading (quick 0.02, std 0.05 s).
+        initial_gap_m: platen start above the highest sphere (0.5 mm).
+        platform_inclination_deg: the inclined support's angle (None: 2α of the cell).
+        sample_every_m: platen travel between force samples (5 µm).
+        relax_damping: local damping while relaxing (0.5); local_damping: during the
+            test (0).
+        fit_degree (6), yield_method (``"slope_fraction"`` | ``"max_curvature"``),
+        slope_fraction (0.5), linear_fraction (0.8): the yield-point method
+        (:func:`plugdem.experiments.yield_point.find_yield`).
+        plug_options: extra settings of the composite (``quick_scale``, ``root_mode``,
+            ``root_sphere_diameter``, …; :func:`plugdem.build.composite.plug_settings`).
+        threads: numba threads (None: all).
+    """
+
+    responses = {"yield_force_n": "N", "yield_displacement_mm": "mm",
+                 "elastic_slope_n_per_mm": "N/mm"}
+
+    def __init__(self, *, support: str = "inclined", platen_speed_m_s: float | None = None,
+                 max_displacement_m: float | None = None, relax_time_s: float | None = None,
+                 initial_gap_m: float = 0.5e-3, platform_inclination_deg: float | None = None,
+                 sample_every_m: float = 5e-6, relax_damping: float = 0.5,
+                 local_damping: float = 0.0, fit_degree: int = 6,
+                 yield_method: str = "slope_fraction", slope_fraction: float = 0.5,
+                 linear_fraction: float = 0.8, plug_options: dict | None = None,
+                 threads: int | None = None, **kw):
+        super().__init__(**kw)
+        if support not in SUPPORTS:
+            raise ValueError(f"compression: support must be one of {list(SUPPORTS)}, "
+                             f"got {support!r}")
+        self.support = support
+        base = dict(QUICK if self.quick else STANDARD)
+        for name, val in (("platen_speed_m_s", platen_speed_m_s),
+                          ("max_displacement_m", max_displacement_m),
+                          ("relax_time_s", relax_time_s)):
+            base[name] = base[name] if val is None else _positive(name, val)
+        if base["max_displacement_m"] > 0.03:
+            raise ValueError(f"compression: max_displacement_m must be ≤ 0.03 m (the plug is "
+                             f"18–32 mm thick), got {base['max_displacement_m']!r}")
+        if base["platen_speed_m_s"] > 1.0:
+            raise ValueError("compression: platen_speed_m_s must be ≤ 1 m/s to stay "
+                             f"quasi-static, got {base['platen_speed_m_s']!r}")
+        self.platen_speed_m_s = base["platen_speed_m_s"]
+        self.max_displacement_m = base["max_displacement_m"]
+        self.relax_time_s = base["relax_time_s"]
+        self.initial_gap_m = _positive("initial_gap_m", initial_gap_m)
+        if platform_inclination_deg is not None:
+            if support != "inclined":
+                raise ValueError("compression: platform_inclination_deg applies to "
+                                 "support='inclined' only")
+            v = float(platform_inclination_deg)
+            if not 0.0 <= v < 45.0:
+                raise ValueError(f"compression: platform_inclination_deg must be in [0, 45), "
+                                 f"got {platform_inclination_deg!r}")
+        self.platform_inclination_deg = (None if platform_inclination_deg is None
+                                         else float(platform_inclination_deg))
+        self.sample_every_m = _positive("sample_every_m", sample_every_m)
+        for name, val in (("relax_damping", relax_damping), ("local_damping", local_damping)):
+            if not 0.0 <= float(val) < 1.0:
+                raise ValueError(f"compression: {name} must be in [0, 1), got {val!r}")
+        self.relax_damping = float(relax_damping)
+        self.local_damping = float(local_damping)
+        if yield_method not in METHODS:
+            raise ValueError(f"compression: yield_method must be one of {list(METHODS)}, "
+                             f"got {yield_method!r}")
+        if not (isinstance(fit_degree, int) and 2 <= fit_degree <= 12):
+            raise ValueError(f"compression: fit_degree must be an integer in 2..12, "
+                             f"got {fit_degree!r}")
+        if not 0.0 < float(slope_fraction) < 1.0:
+            raise ValueError(f"compression: slope_fraction must be in (0, 1), got "
+                             f"{slope_fraction!r}")
+        if not 0.0 < float(linear_fraction) <= 1.0:
+            raise ValueError(f"compression: linear_fraction must be in (0, 1], got "
+                             f"{linear_fraction!r}")
+        self.fit_degree = int(fit_degree)
+        self.yield_method = yield_method
+        self.slope_fraction = float(slope_fraction)
+        self.linear_fraction = float(linear_fraction)
+        self.plug_options = dict(plug_options or {})
+        if "quick" in self.plug_options or "remove_cell" in self.plug_options:
+            raise ValueError("compression: plug_options may not set 'quick' or 'remove_cell' "
+                             "(use the experiment's quick flag)")
+        self.threads = threads
+
+    # ------------------------------------------------------------------ set-up
+    def _preset(self) -> dict:
+        return load_preset(self.preset) if isinstance(self.preset, str) else self.preset
+
+    def _placed(self, spec: PlugSpecimen, cell: dict):
+        """The specimen in the rig's pose, the support plane (point, normal) and its
+        inclination (deg)."""
+        if self.support == "upright":
+            return spec, (np.zeros(3), np.array([0.0, 0.0, 1.0])), 0.0
+        alpha = cell_half_angle(cell)
+        incl = (2 * alpha if self.platform_inclination_deg is None
+                else math.radians(self.platform_inclination_deg))
+        # rotate about y so that the −x face lies on the support at ``incl``; its outward
+        # normal (−cos α, 0, −sin α) turns to (sin incl, 0, −cos incl), and for
+        # incl = 2α the +x face's (cos α, 0, −sin α) turns to (0, 0, 1): up
+        rot = rotation_y(alpha - 0.5 * math.pi - incl)
+        # the −x face of the cell passes through (−b/2, 0, 0); put it through the origin
+        p0 = rot @ np.array([-0.5 * cell["bottom_side"], 0.0, 0.0])
+        placed = spec.transformed(rot, -p0)
+        # the support at ``incl``: normal (−sin, 0, cos) through the origin
+        n = np.array([-math.sin(incl), 0.0, math.cos(incl)])
+        return placed, (np.zeros(3), n), math.degrees(incl)
+
+    def _build(self, pre: dict, seed: int):
+        base, binfo = plug(self._preset(), quick=self.quick, seed=seed,
+                           progress=self.progress, **self.plug_options)
+        spec = PlugSpecimen.from_simulation(base)
+        placed, (p_sup, n_sup), incl_deg = self._placed(spec, pre["cell"])
+        x, r = placed.positions, placed.radii
+        # no sphere may start through the support: shift the plane back by the deepest
+        dist = (x - p_sup) @ n_sup - r
+        p_sup = p_sup + min(0.0, float(dist.min())) * n_sup
+        lo = x.min(axis=0) - 0.03
+        hi = x.max(axis=0) + 0.03
+        lo[2] = min(lo[2], float(x[:, 2].min()) - 0.04)
+        sim = simulation_from(pre, domain=(lo, hi), on_escape="remove", threads=self.threads,
+                              wall_record_every=0)
+        ids = placed.add_to(sim)
+        span = float(np.max(hi - lo)) + 0.02
+        center = np.array([0.5 * (x[:, 0].min() + x[:, 0].max()),
+                           0.5 * (x[:, 1].min() + x[:, 1].max()), 0.0])
+        # the support: a large steel plate through p_sup (shown in VTK)
+        c_sup = p_sup + (center - p_sup) - ((center - p_sup) @ n_sup) * n_sup
+        sim.add_rectangle(c_sup, n_sup, span, span, material="steel", name="support",
+                          u_direction=(0.0, 1.0, 0.0))
+        return sim, ids, binfo, incl_deg
+
+    # ------------------------------------------------------------------ the test
+    def _run(self, params, seed):
+        pre = apply_params(self._preset(), params)
+        sim, ids, binfo, incl_deg = self._build(pre, seed)
+        mass = float(np.sum(sim.particles.masses))
+        # relax on the support
+        sim.local_damping = self.relax_damping
+        sim.run(duration=self.relax_time_s, progress=self.progress)
+        sim.local_damping = self.local_damping
+        p = sim.particles
+        z_top = float(np.max(p.positions[:, 2] + p.radii))
+        x = p.positions
+        center = np.array([0.5 * (x[:, 0].min() + x[:, 0].max()),
+                           0.5 * (x[:, 1].min() + x[:, 1].max()), 0.0])
+        span = float(np.ptp(x[:, :2], axis=0).max()) + 0.03
+        z0 = z_top + self.initial_gap_m
+        sim.add_rectangle((center[0], center[1], z0), (0.0, 0.0, -1.0), span, span,
+                          material="steel", name="platen", u_direction=(1.0, 0.0, 0.0))
+        v = self.platen_speed_m_s
+        travel = self.initial_gap_m + self.max_displacement_m
+        sim.set_motion("platen", Translate((0.0, 0.0, -v), start=sim.time, distance=travel))
+        every = max(1, int(round(self.sample_every_m / (v * sim.dt))))
+        rec = {"time": [], "z": [], "force": [], "broken": []}
+        n_breaks0 = sim.bonds.n_broken
+        bonds0 = sim.bonds.n_intact()
+
+        def sample(s):
+            w = s.walls["platen"]
+            rec["time"].append(s.time)
+            rec["z"].append(float(w.center[2]))
+            rec["force"].append(float(w.force[2]))
+            rec["broken"].append(s.bonds.n_broken - n_breaks0)
+
+        t_load = sim.time
+        vtk = f"{self.out_dir}/vtk" if (self.vtk and self.out_dir) else None
+        sim.run(duration=travel / v, callback=sample, every=every, progress=self.progress,
+                vtk=vtk)
+        z = np.asarray(rec["z"])
+        force = np.asarray(rec["force"])
+        disp = z_top - z  # travel beyond the specimen's highest point
+        loaded = disp >= 0.0
+        yp = find_yield(disp[loaded], force[loaded], degree=self.fit_degree,
+                        method=self.yield_method, slope_fraction=self.slope_fraction,
+                        linear_fraction=self.linear_fraction)
+        breaks = sim.bonds.breaks[n_breaks0:]
+        curves = {"displacement_mm": disp * 1e3, "force_n": force,
+                  "time_s": np.asarray(rec["time"]) - t_load,
+                  "bonds_broken": np.asarray(rec["broken"]),
+                  "fit_force_n": yp.fitted_force(disp),
+                  "break_time_s": np.array([b.time_s - t_load for b in breaks]),
+                  "break_mode": np.array([b.mode for b in breaks], dtype=str)}
+        files = {}
+        if self.plots and self.out_dir:
+            Path(self.out_dir).mkdir(parents=True, exist_ok=True)
+            files["force_displacement_png"] = plot_yield(
+                disp[loaded], force[loaded], yp, f"{self.out_dir}/compression_force.png",
+                title=f"composite compression ({self.support} support)")
+            files["bond_breaks_png"] = _plot_breaks(
+                curves["time_s"], curves["bonds_broken"], bonds0,
+                f"{self.out_dir}/compression_breaks.png")
+        info = {"composite": {k: v for k, v in binfo.items() if k != "fill"},
+                "composite_fill": binfo.get("fill"), "yield": yp.as_dict(),
+                "support_inclination_deg": incl_deg, "specimen_mass_kg": mass,
+                "specimen_top_z_m": z_top, "particles": int(len(ids)),
+                "particles_lost": len(sim.removed_ids), "bonds_initial": bonds0,
+                "bonds_broken": len(breaks), "dt_s": sim.dt, "steps": sim.step_count,
+                "sample_every_steps": every,
+                "peak_force_n": float(force.max()) if force.size else math.nan}
+        res = Result(self.name, {
+            "yield_force_n": Response(yp.yield_force_n, "N",
+                                      f"fit value at the yield ({self.yield_method})"),
+            "yield_displacement_mm": Response(yp.yield_displacement_m * 1e3, "mm",
+                                              "platen travel beyond the specimen top"),
+            "elastic_slope_n_per_mm": Response(yp.elastic_slope_n_per_m * 1e-3, "N/mm",
+                                               "largest slope of the fit (linear stage)")},
+            curves=curves, info=info)
+        res.files.update(files)
+        return res
+
+
+def _plot_breaks(t, broken, bonds0, path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.4), dpi=120)
+    ax.plot(np.asarray(t) * 1e3, broken, "-", color="C3")
+    ax.set_xlabel("time since loading began (ms)")
+    ax.set_ylabel(f"bonds broken (of {bonds0})")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return str(path)
