@@ -47,7 +47,7 @@ def main() -> int:
     np.savez(npz, positions=pack["positions"], radii=pack["radii"],
              box_lo=np.zeros(3), box_hi=np.array([0.04, 0.04, 0.1]))
     rows: dict[str, list[float]] = {}
-    for rep in range(args.repeats):
+    for _rep in range(args.repeats):
         for threads, model in ((2, "cdt"), (1, "cdt"), (2, None)):
             r = B.time_case(pack["positions"], pack["radii"], steps=args.steps, repeats=1,
                             threads=threads, rolling_model=model)
