@@ -185,3 +185,53 @@ def test_any_corruption_gives_a_plan_error_or_a_valid_plan(path, value):
 def test_nan_target_is_rejected(plan_dict):
     plan_dict["calibration"][0]["response"]["target"] = math.nan
     assert "target must be finite" in problems(plan_dict)
+
+
+def test_quick_variant_replaces_stages_and_factors_and_is_validated():
+    import tomllib
+
+    from plugdem.calibration.plan import parse_plan
+
+    raw = tomllib.loads(example_plans()["standin"].read_text())
+    raw["calibration"][1]["quick_stages"] = [{"type": "rsm", "design": "full_factorial",
+                                              "centre_points": 1, "model": "linear"},
+                                             {"type": "optimise"}]
+    raw["calibration"][1]["quick_factors"] = [{"name": "x.c", "low": 0.2, "high": 1.2}]
+    full = parse_plan(raw)
+    quick = parse_plan(raw, quick=True)
+    assert [s.type for s in full.calibration[1].stages][0] == "rsm"
+    assert len(full.calibration[1].stages) == 4
+    assert [s.type for s in quick.calibration[1].stages] == ["rsm", "optimise"]
+    assert quick.calibration[1].factors[0].low == 0.2
+    assert full.calibration[1].factors[0].low == 0.0
+    raw["calibration"][1]["quick_stages"] = [{"type": "rsm", "design": "nope"}]
+    with pytest.raises(PlanError, match=r"--quick.*design"):
+        parse_plan(raw)
+
+
+@pytest.mark.parametrize("quick", [False, True])
+def test_shipped_broccoli_plan_is_the_study_chain(quick):
+    from plugdem.presets import apply_params, load_preset
+
+    plan = load_plan(example_plans()["broccoli"], quick=quick)
+    assert [b.label for b in plan.calibration] == ["root", "repose", "slide", "shear",
+                                                   "composite", "drop"]
+    assert [b.experiment for b in plan.calibration] == [
+        "root_shear", "repose", "slide", "direct_shear", "compression", "drop"]
+    targets = {r.name: r.target for b in plan.calibration for r in b.responses}
+    assert targets == {"peak_shear_force_n": 2.84, "angle_of_repose_deg": 45.19,
+                       "sliding_angle_deg": 24.35, "friction_angle_deg": 23.89,
+                       "yield_force_n": 4.27}
+    root = plan.block("root")
+    assert len(root.factors) == (5 if quick else 11)
+    assert [s.type for s in root.stages] == ["screening", "ascent", "rsm", "optimise",
+                                             "verify"]
+    assert plan.block("composite").use_calibrated == ["root", "repose", "slide", "shear"]
+    preset = load_preset("broccoli")
+    for b in plan.calibration:  # every factor is a parameter of the preset, inside range
+        for f in b.factors:
+            apply_params(preset, {f.name: f.low, **{p: f.low for p in f.also}})
+    # the study's optima lie inside the repose and slide ranges
+    rep = {f.name.split(".")[-1]: (f.low, f.high) for f in plan.block("repose").factors}
+    assert rep["rolling_friction"][0] <= 0.14 <= rep["rolling_friction"][1]
+    assert rep["static_friction"][0] <= 0.85 <= rep["static_friction"][1]

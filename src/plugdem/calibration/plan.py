@@ -692,10 +692,33 @@ def check_bayes_stages(plan: Plan) -> list[str]:
     return problems
 
 
-def parse_plan(data: dict[str, Any], source: str = "plan", text: str = "") -> Plan:
-    """Validate a plan given as a dict (parsed TOML). Raises :class:`PlanError`."""
-    if not isinstance(data, dict):
-        raise PlanError([f"a plan is a TOML table, got {type(data).__name__}"], source)
+#: block keys that replace ``stages`` / ``factors`` when the campaign runs with --quick
+QUICK_KEYS = {"quick_stages": "stages", "quick_factors": "factors"}
+
+
+def plan_variant(data: dict[str, Any], quick: bool) -> dict[str, Any]:
+    """The plan's standard or ``--quick`` variant (raw TOML data).
+
+    A block may carry ``quick_stages`` and ``quick_factors``: with ``quick`` they replace
+    its ``stages`` and ``factors`` (smaller designs, fewer factors: what --quick gives up
+    is written in the plan); without, they are dropped. Both variants are validated."""
+    blocks = data.get("calibration")
+    if not isinstance(blocks, list):
+        return data
+    out = []
+    for b in blocks:
+        if isinstance(b, dict):
+            b = dict(b)
+            for key, target in QUICK_KEYS.items():
+                if key in b:
+                    alt = b.pop(key)
+                    if quick:
+                        b[target] = alt
+        out.append(b)
+    return {**data, "calibration": out}
+
+
+def _validate(data: dict[str, Any], source: str, text: str) -> Plan:
     try:
         plan = Plan.model_validate({**data, "source": source, "text": text})
     except ValidationError as exc:
@@ -708,8 +731,31 @@ def parse_plan(data: dict[str, Any], source: str = "plan", text: str = "") -> Pl
     return plan
 
 
-def load_plan(path: str | Path) -> Plan:
-    """Read and validate a plan file. Raises :class:`PlanError` (a ``ValueError``)."""
+def has_quick_variant(data: dict[str, Any]) -> bool:
+    return any(isinstance(b, dict) and any(k in b for k in QUICK_KEYS)
+               for b in data.get("calibration") or [])
+
+
+def parse_plan(data: dict[str, Any], source: str = "plan", text: str = "",
+               quick: bool = False) -> Plan:
+    """Validate a plan given as a dict (parsed TOML); ``quick`` picks its --quick variant
+    (:func:`plan_variant`; the other variant is validated too). Raises :class:`PlanError`."""
+    if not isinstance(data, dict):
+        raise PlanError([f"a plan is a TOML table, got {type(data).__name__}"], source)
+    plan = _validate(plan_variant(data, quick), source, text)
+    if has_quick_variant(data):
+        try:
+            _validate(plan_variant(data, not quick), source, text)
+        except PlanError as exc:
+            which = "standard" if quick else "--quick (quick_stages / quick_factors)"
+            raise PlanError([f"in the {which} variant: {p}" for p in exc.problems],
+                            source) from None
+    return plan
+
+
+def load_plan(path: str | Path, quick: bool = False) -> Plan:
+    """Read and validate a plan file (its ``--quick`` variant with ``quick``). Raises
+    :class:`PlanError` (a ``ValueError``)."""
     path = Path(path)
     if not path.is_file():
         raise PlanError([f"no such plan file: {path}"], str(path))
@@ -718,7 +764,7 @@ def load_plan(path: str | Path) -> Plan:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise PlanError([f"not valid TOML: {exc}"], str(path)) from None
-    return parse_plan(data, str(path), text)
+    return parse_plan(data, str(path), text, quick=quick)
 
 
 def example_plans() -> dict[str, Path]:

@@ -117,7 +117,7 @@ class CampaignData:
             return None, "the store holds no plan text"
         try:
             return parse_plan(tomllib.loads(text), self.meta.get("plan_path", "plan"),
-                              text), None
+                              text, quick=self.meta.get("quick") == "true"), None
         except Exception as exc:  # noqa: BLE001 - report what the store has
             return None, f"the plan no longer loads ({str(exc).splitlines()[0]})"
 

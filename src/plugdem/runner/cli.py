@@ -189,8 +189,9 @@ def calibrate(
     retry_failed: Annotated[bool, typer.Option(
         "--retry-failed", help="With --resume: run failed runs again.")] = False,
     quick: Annotated[bool, typer.Option(
-        "--quick", help="Experiments' quick configuration (plus the plan's [calibration.quick]"
-        " settings): end-to-end checks, not a calibration.")] = False,
+        "--quick", help="Experiments' quick configuration, the blocks' [calibration.quick] "
+        "settings and their quick_stages / quick_factors (smaller designs): an end-to-end "
+        "check of the chain, not a calibration to trust.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
     example: Annotated[str | None, typer.Option(
         "--example", help="Run a plan shipped with plugdem (e.g. standin).")] = None,
@@ -214,7 +215,7 @@ def calibrate(
     if retry_failed and not resume and not (out / "campaign.sqlite").exists():
         retry_failed = False
     try:
-        plan = load_plan(plan_file)
+        plan = load_plan(plan_file, quick=quick)
     except PlanError as exc:
         raise _fail(str(exc)) from None
     console = _console(stderr=as_json)
@@ -277,7 +278,7 @@ def status_data(folder: Path) -> dict[str, Any]:
         from plugdem.calibration.plan import parse_plan
 
         plan = parse_plan(tomllib.loads(meta.get("plan_text", "")),
-                          meta.get("plan_path", "plan"))
+                          meta.get("plan_path", "plan"), quick=meta.get("quick") == "true")
         order = [(b.label, s.label, s.type) for b in plan.calibration for s in b.stages]
     except Exception:  # noqa: BLE001 - the plan may no longer load: show what the store has
         order = [(b, s, v["type"]) for (b, s), v in stages.items()]
