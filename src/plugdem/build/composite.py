@@ -25,6 +25,26 @@ composite is then assembled in a fresh simulation with the preset's real materia
 the root (with its bonds), the settled substrate (positions, radii and contact radii,
 at rest), the bonds, the cell or the floor.
 
+**Settling time.** The kinetic-energy criterion (``settle_ke_ratio`` 1e-4) is not
+reached in practice: a few small spheres keep rattling (KE / Σ m g d̄ levels off at
+5e-4–2e-3), so every build settles for ``settle_max_time_s`` (+ a quarter of it after
+the strike-off), and that time sets the cost. Cundall local damping also brakes the fall
+(a free sphere falls at (1 − α) g), so a strongly damped bed deposits *slowly*: with
+α = 0.7 the quick bed's mean substrate height was 33.6 mm at 0.1 s and reached 31.8 mm
+only at 0.4 s; with α = 0.3 it was 31.8 mm at 0.1 s and 31.4 mm at 0.2 s. Hence the
+defaults α = 0.3 and 0.2 s. Measured on the 2-core development machine under a load
+average of 5–6 (other simulations running), standard composite (seed 0):
+
+=================================  =========  =====================  ================
+preparation                        wall time  substrate spheres      solid fraction
+                                              after the strike-off   in the cell
+=================================  =========  =====================  ================
+α = 0.7, 0.4 s (+ 0.1 s)           809 s      15,293                 0.460
+α = 0.3, 0.2 s (+ 0.05 s; default) 468 s      15,806                 0.473
+=================================  =========  =====================  ================
+
+The shorter, less damped preparation gives a slightly *denser* fill in 58 % of the time.
+
 ``quick=True`` scales every particle up by ``quick_scale`` (default 2.5: about 1/15 of
 the particles) for tests and demos: the substrate diameters, the root's packing sphere
 diameter, and — so that the root's spheres grow too — its fibrous-root diameter
@@ -93,8 +113,8 @@ def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_sc
                   root_mode: str = "packed", root_sphere_diameter: float = 1e-3,
                   fill_excess: float = 0.15, fill_solid_fraction: float = 0.5,
                   remove_cell: bool = True,
-                  settle_damping: float = 0.7, settle_ke_ratio: float = 1e-4,
-                  settle_max_time_s: float = 0.4) -> dict:
+                  settle_damping: float = 0.3, settle_ke_ratio: float = 1e-4,
+                  settle_max_time_s: float = 0.2) -> dict:
     """The settings that define a composite (the specimen cache's key).
 
     Args:
@@ -108,14 +128,18 @@ def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_sc
             broccoli substrate settles at ≈ 0.45 in the cell).
         remove_cell: take the cell away and stand the plug on a steel floor.
         settle_damping: Cundall local damping while the substrate settles (preparation
-            only; the composite's own damping is the preset's, 0).
+            only; the composite's own damping is the preset's, 0). 0.3 by default: local
+            damping also brakes the fall (a sphere falls at (1 − α) g), so a high value
+            slows the deposition (see "Settling time" in the module docstring).
         settle_ke_ratio: the settling criterion, kinetic energy / (Σ m g d̄)
             (:mod:`plugdem.build.settle`). Beds of this engine level off at about 1e-4
             (the smallest spheres keep rattling at a few cm/s), so the default is 1e-4.
         settle_max_time_s: the longest settling (simulated s) after insertion; after
-            the strike-off a quarter of it.
+            the strike-off a quarter of it. The criterion is not reached in practice
+            (the bed levels off above it), so this sets the cost of a build.
     """
     pre = load_preset(preset) if isinstance(preset, str) else preset
+    _check_preset(pre)
     keep = {k: pre[k] for k in ("materials", "interactions", "bonds", "contact_radius_scale",
                                 "root", "cell", "substrate_psd") if k in pre}
     if root_mode not in ("packed", "chain"):
@@ -127,8 +151,12 @@ def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_sc
                               ("settle_damping", settle_damping, 0.0, 0.95),
                               ("settle_ke_ratio", settle_ke_ratio, 1e-12, 1e-2),
                               ("settle_max_time_s", settle_max_time_s, 1e-3, 10.0)):
-        if not lo <= val <= hi:
-            raise ValueError(f"plug: {name} must be in [{lo:g}, {hi:g}], got {val!r}")
+        try:
+            ok = isinstance(val, int | float) and not isinstance(val, bool) and lo <= val <= hi
+        except TypeError:
+            ok = False
+        if not ok:
+            raise ValueError(f"plug: {name} must be a number in [{lo:g}, {hi:g}], got {val!r}")
     return {"recipe": RECIPE_VERSION, "preset": keep, "quick": bool(quick),
             "quick_scale": float(quick_scale), "root_mode": root_mode,
             "root_sphere_diameter": float(root_sphere_diameter),
@@ -136,6 +164,30 @@ def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_sc
             "remove_cell": bool(remove_cell),
             "settle_damping": float(settle_damping), "settle_ke_ratio": float(settle_ke_ratio),
             "settle_max_time_s": float(settle_max_time_s)}
+
+
+def _check_preset(pre: dict) -> None:
+    """Refuse, naming the missing or bad entry, a preset the composite cannot be built
+    from (the root's own fields are checked by RootArchitecture)."""
+    for key in ("materials", "interactions", "bonds", "root", "cell", "substrate_psd"):
+        if key not in pre:
+            raise ValueError(f"plug: the preset has no [{key}] table")
+    for mat in ("root", "substrate", "steel"):
+        if mat not in pre["materials"]:
+            raise ValueError(f"plug: the preset has no material {mat!r} ([materials.{mat}])")
+    for a, b in (("substrate", "substrate"), ("root", "root"), ("root", "substrate")):
+        if f"{a}-{b}" not in pre["bonds"] and f"{b}-{a}" not in pre["bonds"]:
+            raise ValueError(f"plug: the preset has no bond parameters for {a}-{b} "
+                             f"([bonds.\"{a}-{b}\"]); the composite bonds that pair")
+    cell = pre["cell"]
+    for k in ("top_side", "bottom_side", "depth"):
+        v = cell.get(k)
+        if not (isinstance(v, int | float) and not isinstance(v, bool) and 0 < v <= 1.0):
+            raise ValueError(f"plug: cell.{k} must be a length in (0, 1] m, got {v!r}")
+    if cell["top_side"] < cell["bottom_side"]:
+        raise ValueError(f"plug: cell.top_side ({cell['top_side']!r}) must be ≥ "
+                         f"cell.bottom_side ({cell['bottom_side']!r}): the cell widens upwards")
+    root_architecture(pre["root"])  # raises a ValueError (pydantic) naming the bad field
 
 
 def _quick_architecture(arch, scale: float):
@@ -185,9 +237,12 @@ def _prep_preset(pre: dict, root_r_min: float, sub_r_min: float) -> tuple[dict, 
     return out, factor
 
 
-def build_plug(settings: dict, seed: int = 0, progress: bool | None = None
-               ) -> tuple[Simulation, dict]:
-    """Build the composite from ``plug_settings(...)``; returns (sim, info)."""
+def build_plug(settings: dict, seed: int = 0, progress: bool | None = None,
+               threads: int | None = None) -> tuple[Simulation, dict]:
+    """Build the composite from ``plug_settings(...)``; returns (sim, info).
+
+    ``threads``: numba threads of the preparation (None: the engine's choice); the
+    result does not depend on it, so it is not part of the settings."""
     from plugdem.build.root import build_root
     from plugdem.geometry.primitives import truncated_pyramid
 
@@ -225,7 +280,7 @@ def build_plug(settings: dict, seed: int = 0, progress: bool | None = None
     # 1. preparation: substrate settled around the fixed root (see the module docstring)
     prep_pre, density_factor = _prep_preset(pre, float(root.radii.min()),
                                             0.5 * float(np.min(psd.diameters_m)))
-    prep = simulation_from(prep_pre, domain=domain)
+    prep = simulation_from(prep_pre, domain=domain, threads=threads)
     prep.add_mesh(truncated_pyramid(top_side=side_h, bottom_side=bottom, depth=h,
                                     open_top=True), material="steel", name="cell")
     prep.add_particles(root.positions, root.radii, material="root", fixed="all")
@@ -288,14 +343,18 @@ def _bond_counts(sim: Simulation) -> dict[str, int]:
 
 
 def plug(preset: str | dict = "broccoli", *, quick: bool = False, seed: int = 0,
-         use_cache: bool = True, progress: bool | None = None, **kw) -> tuple[Simulation, dict]:
+         use_cache: bool = True, progress: bool | None = None, threads: int | None = None,
+         **kw) -> tuple[Simulation, dict]:
     """The plug composite, from the specimen cache when it was built before.
 
     ``kw`` goes to :func:`plug_settings` (``quick_scale``, ``root_mode``,
-    ``remove_cell``, …). ``info["from_cache"]`` says whether it was loaded.
+    ``remove_cell``, …). ``info["from_cache"]`` says whether it was loaded. ``threads``
+    (numba threads of a build) is not part of the cache key: the specimen does not
+    depend on it.
     """
     settings = plug_settings(preset, quick=quick, **kw)
-    sim, info, hit = cached("plug", settings, seed, lambda: build_plug(settings, seed, progress),
+    sim, info, hit = cached("plug", settings, seed,
+                            lambda: build_plug(settings, seed, progress, threads),
                             use_cache=use_cache)
     info = dict(info)
     info["from_cache"] = hit
