@@ -217,7 +217,11 @@ class RootShear(Experiment):
         self.max_displacement_m = (2.0 * self.diameter_m if max_displacement_m is None else
                                    _num("max_displacement_m", max_displacement_m, 0.0, 0.05))
         self.sample_every_m = _num("sample_every_m", sample_every_m, 0.0, 1e-3)
-        self.threads = threads
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
+                                    or threads < 1):
+            raise ValueError(f"root_shear: threads must be a positive integer or None, "
+                             f"got {threads!r}")
+        self._threads = threads  # not a setting: results do not depend on it
         if self.length_m < self.blade_width_m + 2 * self.clearance_m + 2 * self.diameter_m:
             raise ValueError(
                 f"root_shear: length_m = {self.length_m} m is too short for the blade "
@@ -241,7 +245,7 @@ class RootShear(Experiment):
         top = float(np.max(x[:, 2] + r))
         sim = simulation_from(pre, domain=((-half, -half, -0.01 - self.max_displacement_m),
                                            (half, half, top + 0.01)),
-                              threads=self.threads, wall_record_every=0, on_escape="remove",
+                              threads=self._threads, wall_record_every=0, on_escape="remove",
                               dt=_time_step(pre, spec, r, pairs))
         edge = 0.5 * self.blade_width_m + self.clearance_m
         # clamped: spheres wholly beyond the blade's edge + clearance (the blade touches

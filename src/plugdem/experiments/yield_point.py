@@ -35,6 +35,8 @@ import numpy as np
 from numpy.polynomial import Polynomial
 
 METHODS = ("slope_fraction", "max_curvature")
+#: ``max_curvature``: the least bend that counts, |F''| × range / k_e
+BEND_MIN_RELATIVE = 1e-3
 
 
 @dataclass
@@ -137,7 +139,9 @@ def find_yield(displacement_m, force_n, *, degree: int = 6, method: str = "slope
             iy = int(hit[0]) if hit.size else None
         else:
             j = int(after[np.argmin(c[after])])
-            iy = j if c[j] < 0 else None
+            # a bend that would change the slope by < 0.1 % of k_e over the whole range is
+            # round-off or noise on a straight line, not a yield
+            iy = j if -c[j] * np.ptp(d) > BEND_MIN_RELATIVE * k_e else None
     found = iy is not None
     dy = float(g[iy]) if found else math.nan
     fy = float(fit(dy)) if found else math.nan
