@@ -16,7 +16,10 @@ the force–displacement curve" without saying more. plugdem states the method:
    * ``"slope_fraction"`` (default): the first :math:`\delta_y > \delta_e` at which the
      slope has dropped to ``slope_fraction`` × :math:`k_e` (default 50 %);
    * ``"max_curvature"``: the :math:`\delta_y > \delta_e` where :math:`\hat F''` is most
-     negative (the sharpest bend of the fit; independent of the units of F and δ).
+     negative (the sharpest bend of the fit; independent of the units of F and δ). A
+     bend with :math:`|\hat F''| (\delta_{max} - \delta_{min}) < 10^{-3} k_e` (it would
+     change the slope by less than 0.1 % of :math:`k_e` over the whole range: a straight
+     line with round-off or noise) does not count.
 
    :math:`F_y = \hat F(\delta_y)`. No such point inside the range → ``found = False`` and
    NaN values (the curve did not yield within the displacement).
