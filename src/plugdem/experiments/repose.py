@@ -41,7 +41,7 @@ from plugdem.presets import (
     simulation_from,
 )
 
-RECIPE_VERSION = 2  # bump when the preparation changes: cached specimens are then rebuilt
+RECIPE_VERSION = 3  # bump when the preparation changes: cached specimens are then rebuilt
 
 STANDARD = {"funnel": dict(n_particles=20000, funnel_top_diameter=0.06,
                            funnel_outlet_diameter=0.012, funnel_height=0.04, drop_height=0.03,
@@ -135,7 +135,7 @@ class Repose(Experiment):
                               on_escape="remove")
         sim.add_rectangle((0, 0, 0), (0, 0, 1), 2 * tray, 2 * tray, material="steel",
                           name="tray")
-        sim.add_mesh(cylinder((0, 0, 0), rc, h_ins * 1.05 + 0.005, n_segments=48),
+        sim.add_mesh(cylinder((0, 0, 0), rc, h_ins * 1.05 + 0.005, n_segments=48, n_height=1),
                      material="steel", name="tube")
         rep = fill(sim, CylinderRegion((0, 0), rc, 0.0, h_ins), psd, material="substrate",
                    rng=rng, n_particles=g["n_particles"], ke_ratio=1e-5,
@@ -163,14 +163,15 @@ class Repose(Experiment):
                               on_escape="remove")
         sim.add_rectangle((0, 0, 0), (0, 0, 1), 2 * tray, 2 * tray, material="steel",
                           name="tray")
-        sim.add_mesh(funnel(r_top, r_out, hf, n_segments=48, outlet_center=(0, 0, z0)),
+        sim.add_mesh(funnel(r_top, r_out, hf, n_segments=48, n_height=4,
+                           outlet_center=(0, 0, z0)),
                      material="steel", name="funnel")
         sim.add_rectangle((0, 0, z0), (0, 0, 1), 2.2 * r_out, 2.2 * r_out, material="steel",
                           name="gate")
         # a collar continues the funnel's mouth upwards while the fill falls in
         from plugdem.geometry.primitives import cylinder
 
-        sim.add_mesh(cylinder((0, 0, z0 + hf), r_top, h_ins + 0.01, n_segments=48),
+        sim.add_mesh(cylinder((0, 0, z0 + hf), r_top, h_ins + 0.01, n_segments=48, n_height=1),
                      material="steel", name="collar")
         rep = fill(sim, CylinderRegion((0, 0), r_ins, z0 + hf + 0.002, z0 + hf + h_ins), psd,
                    material="substrate", rng=rng, n_particles=g["n_particles"], ke_ratio=1e-5,
