@@ -1,7 +1,11 @@
-"""Render a report in headless Chromium: which images loaded, and a screenshot."""
+"""Render a report in headless Chromium: which images loaded and where they were laid
+out, and a screenshot to check that they were painted."""
 
 from __future__ import annotations
 
+import html as _html
+import json
+import os
 import re
 import shutil
 import subprocess
@@ -9,22 +13,38 @@ from pathlib import Path
 
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--hide-scrollbars"]
+         "--hide-scrollbars", "--force-device-scale-factor=1"]
+WINDOW = (1200, 6000)  # the same for the probe and the screenshot: the same layout
 
 # run on the load event (every <img> has loaded or failed by then): record per image
-# whether it decoded (naturalWidth > 0) on <body> for --dump-dom to show
+# whether it decoded (naturalWidth > 0) and where it was laid out, on <body> for
+# --dump-dom to show
 PROBE = """<script>
 window.addEventListener("load", () => {
   const imgs = [...document.images];
-  const bad = imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.src.slice(-80));
+  const info = imgs.map(i => {
+    const r = i.getBoundingClientRect();
+    const st = getComputedStyle(i);
+    return {src: i.getAttribute("src").slice(-80), loaded: i.complete && i.naturalWidth > 0,
+            shown: r.width > 50 && r.height > 50 && st.visibility !== "hidden" &&
+                   st.display !== "none" && parseFloat(st.opacity) > 0.5,
+            x: r.left + window.scrollX, y: r.top + window.scrollY, w: r.width, h: r.height};
+  });
   document.body.dataset.imagesTotal = imgs.length;
-  document.body.dataset.imagesLoaded = imgs.length - bad.length;
-  document.body.dataset.imagesFailed = bad.join(" | ");
+  document.body.dataset.imagesLoaded = info.filter(i => i.loaded).length;
+  document.body.dataset.imagesShown = info.filter(i => i.loaded && i.shown).length;
+  document.body.dataset.imagesFailed = info.filter(i => !(i.loaded && i.shown))
+    .map(i => i.src).join(" | ");
+  document.body.dataset.images = JSON.stringify(info);
 });
 </script>"""
 
 
 def chromium() -> str | None:
+    """The browser: $PLUGDEM_CHROMIUM, /usr/bin/chromium, else one on PATH."""
+    for cand in (os.environ.get("PLUGDEM_CHROMIUM"), "/usr/bin/chromium"):
+        if cand and os.access(cand, os.X_OK):
+            return cand
     for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
         path = shutil.which(name)
         if path:
@@ -32,33 +52,37 @@ def chromium() -> str | None:
     return None
 
 
-def _run(exe: str, args: list[str], profile: Path, timeout: float = 90) -> str:
+def _run(exe: str, args: list[str], profile: Path, timeout: float = 120) -> str:
     cmd = [exe, *FLAGS, f"--user-data-dir={profile}", *args]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
     return out.stdout
 
 
 def image_status(html: Path, profile: Path) -> dict[str, object]:
-    """{total, loaded, failed, dom} for the page (a probe copy beside it, so relative
-    figure paths resolve the same way)."""
+    """{total, loaded, shown, failed, images, dom} for the page (a probe copy beside it, so
+    relative figure paths resolve the same way). ``images``: per <img> its source tail,
+    whether it decoded, whether it was laid out visibly, and its box in page pixels."""
     exe = chromium()
     assert exe, "chromium is not installed"
     probe = html.with_name(f".probe-{html.name}")
     probe.write_text(html.read_text(encoding="utf-8").replace("</body>", PROBE + "</body>"),
                      encoding="utf-8")
     try:
-        dom = _run(exe, ["--dump-dom", probe.resolve().as_uri()], profile)
+        dom = _run(exe, [f"--window-size={WINDOW[0]},{WINDOW[1]}", "--dump-dom",
+                         probe.resolve().as_uri()], profile)
     finally:
         probe.unlink(missing_ok=True)
     body = re.search(r"<body([^>]*)>", dom)
-    attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', body.group(1))) if body else {}
+    attrs = {k: _html.unescape(v) for k, v in
+             re.findall(r'data-([a-z-]+)="([^"]*)"', body.group(1))} if body else {}
     return {"total": int(attrs.get("images-total", -1)),
             "loaded": int(attrs.get("images-loaded", -1)),
-            "failed": attrs.get("images-failed", ""), "dom": dom}
+            "shown": int(attrs.get("images-shown", -1)),
+            "failed": attrs.get("images-failed", ""),
+            "images": json.loads(attrs.get("images", "[]")), "dom": dom}
 
 
-def screenshot(html: Path, png: Path, profile: Path, size: tuple[int, int] = (1200, 3000)
-               ) -> Path:
+def screenshot(html: Path, png: Path, profile: Path, size: tuple[int, int] = WINDOW) -> Path:
     exe = chromium()
     assert exe, "chromium is not installed"
     _run(exe, [f"--screenshot={png}", f"--window-size={size[0]},{size[1]}",

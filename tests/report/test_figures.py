@@ -1,8 +1,11 @@
 """The experiment-figure mapping and the study table, on synthetic runs (the DEM
-experiments themselves are too slow for the report's tests)."""
+experiments themselves are too slow for the report's tests). The synthetic curves use
+the names the experiment modules write, and a test reads those modules to check that
+they still write them."""
 
 from __future__ import annotations
 
+import html
 import math
 from types import SimpleNamespace
 
@@ -15,9 +18,9 @@ from plugdem.report import study
 from plugdem.report.data import BlockInfo, StageInfo
 
 
-def run(curves, responses=None, artefacts=None, label="seed 1"):
+def run(curves, responses=None, artefacts=None, label="seed 1", settings=None):
     return E.RunCurves(label, {k: np.asarray(v) for k, v in curves.items()},
-                       responses or {}, artefacts or {})
+                       responses or {}, artefacts or {}, settings or {})
 
 
 def spec(experiment, name):
@@ -32,7 +35,8 @@ def test_force_displacement_with_the_yield_point(tmp_path):
     ax = fig.axes[0]
     marks = [ln for ln in ax.lines if ln.get_marker() == "o" and len(ln.get_ydata()) == 1]
     assert marks and marks[0].get_ydata()[0] == pytest.approx(4.27)
-    assert ax.get_xlabel() == "platen displacement (mm)" and ax.get_ylabel() == "force (N)"
+    assert ax.get_xlabel() == "platen travel beyond the specimen top (mm)"
+    assert ax.get_ylabel() == "force (N)"
     # the curve names may differ: metres are scaled to mm, force_N is accepted
     r2 = run({"displacement_m": d / 1e3, "force_N": f}, {"yield_force_N": 4.27})
     fig2 = E.draw(spec("compression", "force_displacement"), [r2], tmp_path / "y")
@@ -47,22 +51,37 @@ def test_missing_curves_are_skipped_with_the_names_looked_for(tmp_path):
     assert E.draw(E.BOND_CURVES, [run({"x": [1, 2]})], tmp_path / "b") is None
 
 
+def _legend_labels(fig):
+    return [t.get_text() for leg in [*fig.legends, *[a.get_legend() for a in fig.axes]]
+            if leg is not None for t in leg.get_texts()]
+
+
 def test_direct_shear_curves_and_the_mohr_coulomb_line(tmp_path):
     curves = {"normal_stress_kpa": [50, 100, 150, 200],
               "peak_shear_stress_kpa": [35.1, 54.5, 76.6, 101.6]}
+    peaks = {}
     for s in (50, 100, 150, 200):
         x = np.linspace(0, 4, 50)
         curves[f"displacement_mm_{s}"] = x
-        curves[f"shear_stress_kpa_{s}"] = (0.5 * s) * (1 - np.exp(-x))
+        curves[f"shear_stress_kpa_{s}"] = (0.5 * s) * (1 - np.exp(-x)) + 0.5 * np.sin(9 * x)
         curves[f"shear_stress_smoothed_kpa_{s}"] = (0.5 * s) * (1 - np.exp(-x))
-    r = run(curves, {"friction_angle_deg": 23.9, "cohesion_kpa": 11.6})
+        curves[f"normal_stress_kpa_{s}"] = np.full(50, float(s))
+        peaks[f"peak_shear_stress_kpa_{s}"] = float(curves[f"shear_stress_smoothed_kpa_{s}"][-1])
+    r = run(curves, {"friction_angle_deg": 23.9, "cohesion_kpa": 11.6, **peaks})
     fam = E.draw(spec("direct_shear", "shear_stress_curves"), [r], tmp_path / "f")
-    assert [ln.get_label() for ln in fam.axes[0].lines] == [
-        "σ = 50 kPa", "σ = 100 kPa", "σ = 150 kPa", "σ = 200 kPa"]
-    mc = E.draw(spec("direct_shear", "mohr_coulomb"), [r], tmp_path / "m")
-    labels = [ln.get_label() for ln in mc.axes[0].lines]
-    assert any("φ = 23.90°" in lb for lb in labels)
-    assert "measured (study, Table 3)" in labels
+    assert _legend_labels(fam) == ["σ = 50 kPa", "σ = 100 kPa", "σ = 150 kPa", "σ = 200 kPa",
+                                   "peak (kPa)"]
+    ax = fam.axes[0]
+    marks = [ln for ln in ax.lines if ln.get_marker() == "o" and len(ln.get_ydata()) == 1]
+    assert sorted(m.get_ydata()[0] for m in marks) == pytest.approx(sorted(peaks.values()))
+    # raw (thin) and smoothed (thick) per member
+    assert sum(ln.get_linewidth() < 1 for ln in ax.lines) == 4
+    mc = E.draw(spec("direct_shear", "mohr_coulomb"), [r, run(curves, r.responses,
+                                                              label="seed 2")], tmp_path / "m")
+    labels = _legend_labels(mc)
+    assert any("seed 1: φ = 23.90°" in lb for lb in labels)
+    assert any("seed 2: φ = 23.90°" in lb for lb in labels)
+    assert "study: measured (Table 3)" in labels
     assert any("study: φ = 23.89°, c = 11.59 kPa" in lb for lb in labels)
 
 
@@ -78,8 +97,22 @@ def _cone(n=3000, seed=0, angle_deg=40.0, radius=0.02):
 
 def test_pile_side_view_from_the_curves_or_the_runs_own_figure(tmp_path):
     x, r = _cone()
-    out = E.draw(E.PileSpec(), [run({"positions": x, "radii": r})], tmp_path / "pile")
-    assert out.is_file() and out.stat().st_size > 5000
+    fig = E.draw(E.PileSpec(), [run({"positions": x, "radii": r},
+                                    {"angle_of_repose_deg": 40.0},
+                                    settings={"n_sectors": 4, "flank": [0.2, 0.8]})],
+                 tmp_path / "pile")
+    side, profiles, sectors = fig.axes
+    assert side.get_ylabel() == "height (mm)" and len(side.collections) == 1
+    assert profiles.get_ylabel() == "surface height (mm)"
+    # the run's own measurement settings: 4 sectors, each with its angle
+    assert [t.get_text() for t in sectors.get_xticklabels()] == ["1", "2", "3", "4"]
+    assert sectors.get_title() == "Angle per sector (4 fitted); the run's response: 40.00°" \
+        or sectors.get_title() == "Angle per sector (4 fitted)"
+    mean = next(ln for ln in sectors.lines if str(ln.get_label()).startswith("mean "))
+    assert mean.get_ydata()[0] == pytest.approx(40.0, abs=4.0)
+    S_png = tmp_path / "pile.png"
+    fig.savefig(S_png)
+    assert S_png.stat().st_size > 5000
     art = E.draw(E.PileSpec(), [run({}, artefacts={"side_view_png": "runs/ab/k/repose_side.png"})],
                  tmp_path / "p2")
     assert isinstance(art, E.ArtefactImage) and art.rel.endswith("repose_side.png")
@@ -125,3 +158,153 @@ def test_study_rows_are_matched_by_response_name():
     assert (q["root_shear"].target, q["root_shear"].simulated, q["root_shear"].error_percent) \
         == (2.84, 2.82, 0.70)
     assert (q["validation"].simulated, q["validation"].error_percent) == (4.45, 4.22)
+
+
+# ---- the experiments' own curve names ---------------------------------------------------
+def _synthetic(experiment):
+    """Curves and responses shaped like the module's Result, under the names it writes."""
+    d = np.linspace(-0.5, 6, 120)
+    t = np.linspace(0, 0.05, 120)
+    if experiment == "compression":
+        f = np.where(d > 0, 4.27 * np.tanh(np.clip(d, 0, None) / 2.0), 0.0)
+        return ({"displacement_mm": d, "force_n": f, "fit_force_n": f * 1.01, "time_s": t,
+                 "bonds_broken": np.floor(40 * t / t[-1])},
+                {"yield_force_n": 3.9, "yield_displacement_mm": 2.6})
+    if experiment == "root_shear":
+        f = np.where(d > 0, 2.84 * np.sin(np.clip(d, 0, 3) / 3 * np.pi / 2), 0.0)
+        return ({"displacement_mm": d, "force_n": f, "time_s": t,
+                 "bonds_broken": np.floor(10 * t / t[-1])}, {"peak_shear_force_n": 2.84})
+    if experiment == "direct_shear":
+        curves = {"normal_stress_kpa": np.array([50.0, 100.0]),
+                  "peak_shear_stress_kpa": np.array([33.0, 55.0])}
+        for s, p in ((50, 33.0), (100, 55.0)):
+            x = np.linspace(0, 4, 60)
+            curves.update({f"displacement_mm_{s}": x,
+                           f"shear_stress_kpa_{s}": p * (1 - np.exp(-2 * x)),
+                           f"shear_stress_smoothed_kpa_{s}": p * (1 - np.exp(-2 * x))})
+        return curves, {"friction_angle_deg": 23.9, "cohesion_kpa": 11.6,
+                        "peak_shear_stress_kpa_50": 33.0, "peak_shear_stress_kpa_100": 55.0}
+    if experiment == "repose":
+        x, r = _cone()
+        return {"positions": x, "radii": r}, {"angle_of_repose_deg": 40.0}
+    if experiment == "slide":
+        ang = np.linspace(0, 30, 100)
+        return ({"time_s": ang / 30, "angle_deg": ang,
+                 "displacement_mm": np.clip(ang - 20, 0, None) ** 2,
+                 "velocity_mm_s": np.clip(ang - 20, 0, None) * 5},
+                {"sliding_angle_deg": 20.4})
+    if experiment == "drop":
+        return ({"time_s": t, "bonds_intact": 500 - np.floor(50 * t / t[-1]),
+                 "bonds_broken": np.floor(50 * t / t[-1]), "plate_time_s": t,
+                 "plate_force_n": 30 * np.exp(-((t - 0.01) / 0.003) ** 2)}, {})
+    raise KeyError(experiment)
+
+
+REAL = ("compression", "root_shear", "direct_shear", "repose", "slide", "drop")
+
+
+def _used_names(spec, curves):
+    """The curve (and response-pattern) names a spec picked from ``curves``."""
+    names = set()
+    for attr in ("x", "y", "fit", "sigma", "tau", "time", "broken", "intact"):
+        for name, _ in getattr(spec, attr, ()) or ():
+            if name in curves:
+                names.add(name)
+                break
+    for attr in ("x_pattern", "y_pattern", "smooth_pattern", "peak_pattern"):
+        pat = getattr(spec, attr, "")
+        if pat:
+            names.add(pat.replace("_{k}", ""))
+    if isinstance(spec, E.PileSpec):
+        names |= {spec.positions, spec.radii}
+    return names
+
+
+@pytest.mark.parametrize("experiment", REAL)
+def test_every_figure_of_the_real_experiments_draws_from_the_names_they_write(
+        experiment, tmp_path):
+    from importlib import resources
+
+    source = (resources.files("plugdem") / "experiments" / f"{experiment}.py").read_text()
+    curves, responses = _synthetic(experiment)
+    r = run(curves, responses)
+    drawn = 0
+    for s in E.specs_for(experiment):
+        if not E.expected(s, experiment):
+            continue
+        fig = E.draw(s, [r], tmp_path / s.name)
+        assert fig is not None and not isinstance(fig, E.ArtefactImage), s.name
+        drawn += 1
+        for name in _used_names(s, curves):
+            # written as a dict key ("name": ...) or an f-string (f"name_{k}")
+            assert f'"{name}"' in source or f'"{name}_{{k}}"' in source \
+                or f'f"{name}_{{k}}"' in source, (experiment, s.name, name)
+        for resp in (*getattr(s, "mark_y", ()), *getattr(s, "mark_x", ())):
+            if resp in responses:
+                assert f'"{resp}"' in source, (experiment, resp)
+    assert drawn == len(E.EXPERIMENT_FIGURES[experiment]) + (experiment in E.BOND_EXPERIMENTS)
+
+
+def test_bond_curves_only_expected_where_recorded():
+    assert E.expected(E.BOND_CURVES, "compression") and E.expected(E.BOND_CURVES, "drop")
+    assert not E.expected(E.BOND_CURVES, "slide") and not E.expected(E.BOND_CURVES, "repose")
+
+
+def test_curve_names_fold_families():
+    curves, _ = _synthetic("direct_shear")
+    names = E.curve_names([run(curves)])
+    assert "displacement_mm_{50, 100}" in names and "normal_stress_kpa" in names
+
+
+def _fake_campaign(tmp_path, experiment, curves, responses, artefacts=None):
+    """Just what render_experiment reads of a campaign: one done run with an NPZ."""
+    from plugdem.report.build import ReportBuilder
+
+    folder = tmp_path / "camp"
+    (folder / "runs").mkdir(parents=True)
+    np.savez(folder / "runs" / "r.npz", **curves)
+    rec = SimpleNamespace(done=True, seed=7, block="b", responses=responses,
+                          artefacts={"npz": "runs/r.npz", **(artefacts or {})})
+
+    def artefact(rel):
+        p = folder / rel if rel else None
+        return p if p is not None and p.exists() else None
+
+    data = SimpleNamespace(runs=[rec], records=lambda result: [], artefact=artefact,
+                           folder=folder)
+    blk = BlockInfo("b", experiment, None, [])
+    return ReportBuilder(data, tmp_path / "out" / "report.html"), blk
+
+
+def test_absent_curves_are_skipped_with_a_note(tmp_path):
+    from plugdem.report.stage_sections import render_experiment
+
+    curves, responses = _synthetic("compression")
+    curves = {k: v for k, v in curves.items() if k not in ("force_n", "bonds_broken")}
+    b, blk = _fake_campaign(tmp_path, "compression", curves, responses)
+    render_experiment(b, blk)
+    page = "\n".join(b.parts)
+    assert b.warnings == [] and b.figures == []
+    assert "force_displacement: not drawn, no run has its curves" in page
+    assert "bond_breaks: not drawn" in page and "force_n" in page
+    # with the run's own figure (plots = true) it is shown instead, with a note
+    png = tmp_path / "own.png"
+    fig = E.draw(spec("slide", "slide_displacement"), [run(*_synthetic("slide"))], png)
+    fig.savefig(png)
+    b2, blk2 = _fake_campaign(tmp_path / "2", "compression", curves, responses,
+                              {"force_displacement_png": str(png)})
+    render_experiment(b2, blk2)
+    assert [f.kind for f in b2.figures] == ["force_displacement"]
+    assert "shown is the run's own figure" in html.unescape("\n".join(b2.parts))
+
+
+def test_a_real_experiment_block_draws_its_figures(tmp_path):
+    from plugdem.report.stage_sections import render_experiment
+
+    b, blk = _fake_campaign(tmp_path, "direct_shear", *_synthetic("direct_shear"))
+    render_experiment(b, blk)
+    assert b.warnings == []
+    assert [f.kind for f in b.figures] == ["shear_stress_curves", "mohr_coulomb"]
+    for f in b.figures:
+        assert (b.out_html.parent / f.file).stat().st_size > 5000
+    assert "not drawn" not in "\n".join(b.parts)

@@ -9,7 +9,6 @@ import json
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 import typer
 from typer.testing import CliRunner
@@ -36,6 +35,8 @@ EXPECTED = {
     ("posterior", "y1_only"): {"corner", "intervals", "loo", "sobol", "traces",
                                "verification"},
 }
+# figures of sections that are not stages
+EXPECTED_OTHER = {"study": {"study_errors"}}
 
 
 def app(*modules) -> typer.Typer:
@@ -92,6 +93,9 @@ def test_every_section_and_figure(campaign):
         assert sec["status"] == "done", key
         got = {figures[i]["kind"] for i in sec["figures"]}
         assert kinds <= got, (key, kinds - got)
+    for sid, kinds in EXPECTED_OTHER.items():
+        sec = next(s for s in doc["sections"] if s["id"] == sid)
+        assert kinds <= {figures[i]["kind"] for i in sec["figures"]}, sid
     for block in ("angle", "slide", "check", "posterior"):
         sec = next(s for s in doc["sections"] if s["id"] == f"{block}-experiment")
         assert [figures[i]["kind"] for i in sec["figures"]] == ["standin_signal"]
@@ -128,6 +132,9 @@ def test_tables_and_text(campaign):
 
 
 def test_browser_shows_every_figure(campaign, tmp_path):
+    """Headless Chromium (/usr/bin/chromium here) loads the page: every <img> decodes and
+    is laid out at a visible size, and in a screenshot of the top of the page each
+    figure's box holds a painted chart (varied, coloured pixels), not a blank frame."""
     if _browser.chromium() is None:
         pytest.skip("chromium is not installed (apt-get install -y chromium): the headless "
                     "render check is skipped")
@@ -136,17 +143,28 @@ def test_browser_shows_every_figure(campaign, tmp_path):
     status = _browser.image_status(html, tmp_path / "profile")
     assert status["total"] == len(doc["figures"]), status["failed"]
     assert status["loaded"] == status["total"], status["failed"]
+    assert status["shown"] == status["total"], status["failed"]
     for sid in ("summary", "angle-screening", "posterior-bayes", "study"):
         assert f'id="{sid}"' in status["dom"]
+    srcs = [i["src"] for i in status["images"]]
+    assert all(any(s.endswith(f["file"][-60:]) for s in srcs) for f in doc["figures"])
+
     shot = _browser.screenshot(html, tmp_path / "shot.png", tmp_path / "profile2")
     from matplotlib.image import imread
 
-    img = imread(shot)
-    assert img.shape[0] >= 2900 and img.shape[1] >= 1190
-    gray = img[..., :3].mean(axis=2)
+    img = imread(shot)[..., :3]
+    assert img.shape[:2] == (_browser.WINDOW[1], _browser.WINDOW[0])
+    gray = img.mean(axis=2)
     assert (gray < 0.5).mean() > 0.01  # text and figures, not a blank page
-    rows = np.array_split(gray, 6)
-    assert all(r.std() > 0.05 for r in rows)
+    inside = [i for i in status["images"] if i["y"] + i["h"] <= img.shape[0] - 2]
+    assert len(inside) >= 2, "no figure in the first screen: the layout changed"
+    for i in inside:
+        y0, y1 = int(i["y"]) + 3, int(i["y"] + i["h"]) - 3
+        x0, x1 = int(i["x"]) + 3, int(i["x"] + i["w"]) - 3
+        crop = img[y0:y1, x0:x1]
+        assert crop.std() > 0.05, i
+        chroma = crop.max(axis=2) - crop.min(axis=2)
+        assert (chroma > 0.3).mean() > 0.003, i  # the chart's coloured marks were painted
 
 
 def test_embedded_page_is_one_file(campaign, tmp_path):
@@ -163,7 +181,7 @@ def test_embedded_page_is_one_file(campaign, tmp_path):
         moved.parent.mkdir()
         moved.write_text(page)  # no figures folder beside it
         status = _browser.image_status(moved, tmp_path / "profile")
-        assert status["loaded"] == status["total"] == len(srcs)
+        assert status["loaded"] == status["shown"] == status["total"] == len(srcs)
 
 
 STOPPING = f"""

@@ -27,7 +27,7 @@ def intervals(result: Mapping[str, Any], units: Mapping[str, str]):
     back = {v: k for k, v in pnames.items()}
     ident = {i["parameter"]: i["identified"] for i in post["identifiability"]}
     with S.styled():
-        fig = S.figure(6.6, 0.95 * len(names) + 0.9)
+        fig = S.figure(6.6, 1.05 * len(names) + 1.0)
         axes = np.atleast_1d(fig.subplots(len(names), 1))
         for ax, p in zip(axes, names, strict=True):
             lo, hi = bounds[p]
@@ -37,19 +37,22 @@ def intervals(result: Mapping[str, Any], units: Mapping[str, str]):
             ax.plot(c95, [0, 0], color=S.SIM, lw=2.2, label="95 % credible interval")
             ax.plot(c68, [0, 0], color=S.SIM, lw=6, solid_capstyle="butt",
                     label="68 % credible interval")
+            # mean on the interval line, the mode just above it and the response-surface
+            # optimum just below, so that three nearly equal values stay visible
             ax.plot([post["mean"][p]], [0], "o", color="white", mec=S.SIM, mew=1.5, ms=7,
                     label="posterior mean")
-            ax.plot([post["map"][p]], [0], "D", color=S.OPTIMUM, mec="white", ms=8,
+            ax.plot([post["map"][p]], [0.42], "v", color=S.OPTIMUM, mec="white", ms=9,
                     label="posterior mode (MAP)")
             factor = back.get(p, p)
             row = ref.get(factor)
             if row is not None and row.get("rsm") is not None:
                 v = row["rsm"]
                 v = float(np.log10(v)) if p.startswith("log10(") and v > 0 else v
-                ax.plot([v], [0], "x", color=S.TARGET, ms=10, mew=2.2,
+                ax.plot([v], [-0.42], "^", color=S.TARGET, mec="white", ms=9,
                         label="response-surface optimum")
             pad = 0.04 * (hi - lo)
             ax.set_xlim(lo - pad, hi + pad)
+            ax.set_ylim(-0.8, 0.8)
             ax.set_yticks([])
             ax.spines["left"].set_visible(False)
             u = units.get(p, "")
@@ -68,7 +71,7 @@ def sobol_vs_screening(result: Mapping[str, Any]):
         return None
     with S.styled():
         params = list(result["parameters"])
-        fig = S.figure(3.8 * len(names) + 0.6, 0.55 * len(params) + 1.8)
+        fig = S.figure(max(3.8 * len(names) + 0.6, 6.0), 0.55 * len(params) + 2.0)
         axes = np.atleast_1d(fig.subplots(1, len(names), sharey=True))
         y = np.arange(len(params))
         h = 0.26
@@ -91,9 +94,12 @@ def sobol_vs_screening(result: Mapping[str, Any]):
                 ax.set_title(f"{n}" + (f" (Kendall τ = {tau:+.2f})" if tau is not None else ""))
             else:
                 ax.set_title(n)
+            if not c:
+                ax.text(0.98, 0.02, "no screening of this response", transform=ax.transAxes,
+                        ha="right", va="bottom", fontsize=8, color=S.MUTED)
             ax.set_xlim(0, 1.05)
             ax.set_xlabel("share of the response's variance")
-            ax.invert_yaxis()
+        axes[0].invert_yaxis()  # the axes share y: invert once (first parameter on top)
         axes[0].set_yticks(y, params)
         handles, labels = axes[0].get_legend_handles_labels()
         for ax in axes[1:]:
@@ -102,5 +108,6 @@ def sobol_vs_screening(result: Mapping[str, Any]):
                 if b not in labels:
                     handles.append(a)
                     labels.append(b)
-        fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=8)
+        fig.legend(handles, labels, loc="outside lower center",
+                   ncol=3 if len(names) > 1 else 2, fontsize=8)
     return fig

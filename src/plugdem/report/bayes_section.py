@@ -110,8 +110,9 @@ def render_bayes(b, blk, st, r: dict[str, Any]) -> None:
                        "not resolve.", svg=False, kind="corner"))
     b.add(b.figure("intervals", lambda: BF.intervals(r, units),
                    "Credible intervals per parameter (thick: 68 %, thin: 95 %) over the prior "
-                   "range (grey), posterior mean (circle) and mode (diamond), beside the "
-                   "response-surface optimum (cross).", kind="intervals"))
+                   "range (grey), posterior mean (circle on the line), mode (green triangle "
+                   "above) and the response-surface optimum (orange triangle below).",
+                   kind="intervals"))
 
     k = len(params)
     corr = post.get("correlation") or []

@@ -322,14 +322,15 @@ def _block(b: ReportBuilder, blk: BlockInfo, index: int) -> None:
 
 # ---- the study ------------------------------------------------------------------------
 def _study(b: ReportBuilder) -> None:
-    from plugdem.report.study import error_vs_study, match
+    from plugdem.report.study import error_vs_study, errors_figure, match
 
     b.section("Comparison with the reference study", sid="study")
     b.add("<p>The study's targets and its own simulated values (<i>shared/spec/PAPER.md</i> "
           "§1, §3) beside this campaign's verified values, matched by response name. The "
           "error columns are relative to the study's target.</p>")
     rows = []
-    for r in match(b.data):
+    matched = match(b.data)
+    for r in matched:
         q = r["quantity"]
         meas = r["measured"]
         mean = meas.get("mean") if meas else None
@@ -356,6 +357,12 @@ def _study(b: ReportBuilder) -> None:
     b.add(H.note("“not run”: no block of this campaign measures that response. Colours: "
                  "within the study's 7 % engineering tolerance (green) or beyond it (red).",
                  "missing"))
+    b.add(b.figure("errors", lambda: errors_figure(matched),
+                   "Errors against the study's targets: the study's own simulated value "
+                   "(open square) and this campaign's verified value (circle) or posterior "
+                   "mode (triangle), in % of the target; the band is the study's 7 % "
+                   "engineering tolerance. Quantities this campaign did not measure are "
+                   "marked on the right.", kind="study_errors"))
     b.end()
 
 

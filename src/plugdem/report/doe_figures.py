@@ -20,6 +20,7 @@ from itertools import combinations
 from typing import Any
 
 import numpy as np
+from matplotlib.lines import Line2D
 from scipy import stats
 
 from plugdem.report import style as S
@@ -144,14 +145,16 @@ def contours(model, *, at_coded: np.ndarray, optimum_coded: np.ndarray | None,
              target: float | None, design_coded: np.ndarray | None, units: Mapping[str, str],
              response_units: str = ""):
     """Filled contours of the model for each factor pair (others at ``at_coded``), the
-    target contour, design points and the optimum."""
+    target contour, design points and the optimum (markers on the plot's edge are drawn
+    whole; the legend sits below the panels, clear of the data)."""
     k = len(model.factor_names_)
     pp = pairs(k)
     ncol = min(3, len(pp))
     nrow = math.ceil(len(pp) / ncol)
     with S.styled():
-        fig = S.figure(3.9 * ncol + 0.8, 3.4 * nrow + 0.3)
+        fig = S.figure(3.9 * ncol + 0.8, 3.4 * nrow + 0.75)
         axes = np.atleast_1d(fig.subplots(nrow, ncol)).ravel()
+        handles: dict[str, Any] = {}
         for ax, (i, j) in zip(axes, pp, strict=False):
             xa, ya, z = _grid(model, i, j, at_coded, design_coded)
             cf = ax.contourf(xa, ya, z, levels=14, cmap=S.CMAP, alpha=0.92)
@@ -159,33 +162,40 @@ def contours(model, *, at_coded: np.ndarray, optimum_coded: np.ndarray | None,
             ax.clabel(cl, fontsize=7, fmt="%.4g")
             if target is not None and z.min() <= target <= z.max():
                 ax.contour(xa, ya, z, levels=[target], colors=S.TARGET, linewidths=2.4)
-                ax.plot([], [], color=S.TARGET, lw=2.4, label=f"target {target:g}")
+                handles["target"] = Line2D([], [], color=S.TARGET, lw=2.4,
+                                           label=f"target contour {target:g}")
+            fi, fj = model.factors_[i], model.factors_[j]
             if design_coded is not None and len(design_coded):
-                fi, fj = model.factors_[i], model.factors_[j]
                 ax.plot(fi.to_actual(design_coded[:, i]), fj.to_actual(design_coded[:, j]),
-                        "o", ms=3.5, mfc="white", mec=S.INK, mew=0.6, ls="none",
-                        label="design points")
+                        "o", ms=4.5, mfc="white", mec=S.INK, mew=0.8, ls="none",
+                        clip_on=False, zorder=5)
+                handles["design"] = Line2D([], [], marker="o", ms=4.5, mfc="white", mec=S.INK,
+                                           mew=0.8, ls="none",
+                                           label="design points (projected)")
             if optimum_coded is not None:
-                fi, fj = model.factors_[i], model.factors_[j]
                 ax.plot([fi.to_actual(optimum_coded[i])], [fj.to_actual(optimum_coded[j])],
-                        "*", ms=16, color=S.OPTIMUM, mec=S.INK, mew=0.7, label="optimum")
-            ax.set_xlabel(_axis_label(model.factors_[i], units))
-            ax.set_ylabel(_axis_label(model.factors_[j], units))
-            if model.factors_[i].log:
+                        "*", ms=16, color=S.OPTIMUM, mec=S.INK, mew=0.7, clip_on=False,
+                        zorder=6)
+                handles["optimum"] = Line2D([], [], marker="*", ms=13, color=S.OPTIMUM,
+                                            mec=S.INK, mew=0.7, ls="none", label="optimum")
+            ax.set_xlabel(_axis_label(fi, units))
+            ax.set_ylabel(_axis_label(fj, units))
+            if fi.log:
                 ax.set_xscale("log")
-            if model.factors_[j].log:
+            if fj.log:
                 ax.set_yscale("log")
             others = [n for m, n in enumerate(model.factor_names_) if m not in (i, j)]
-            ax.set_title(f"{model.response_name_}" + (f" ({', '.join(others)} at the optimum)"
-                                                       if others else ""), fontsize=9)
+            held = "the optimum" if optimum_coded is not None else "the centre"
+            ax.set_title(f"{model.response_name_} over {fi.name} × {fj.name}"
+                         + (f"\n({', '.join(others)} at {held})" if others else ""),
+                         fontsize=9)
         for ax in axes[len(pp):]:
             ax.set_visible(False)
         fig.colorbar(cf, ax=list(axes[:len(pp)]), shrink=0.9,
                      label=S.label(model.response_name_, response_units))
-        handles, labels = axes[0].get_legend_handles_labels()
         if handles:
-            axes[0].legend(handles, labels, loc="upper left", fontsize=7.5, frameon=True,
-                           framealpha=0.8)
+            fig.legend(handles=list(handles.values()), loc="outside lower center",
+                       ncol=len(handles), fontsize=8)
     return fig
 
 
@@ -228,7 +238,18 @@ def surfaces_3d(model, *, at_coded: np.ndarray, optimum_coded: np.ndarray | None
             ax.set_zlabel(S.label(model.response_name_, response_units), fontsize=8.5)
             ax.tick_params(labelsize=7.5)
             ax.view_init(elev=26, azim=-125)
-        fig.subplots_adjust(left=0.02, right=0.95, bottom=0.05, top=0.97, wspace=0.15)
+            others = [n for m, n in enumerate(model.factor_names_) if m not in (i, j)]
+            ax.set_title(f"{model.response_name_} over {model.factors_[i].name} × "
+                         f"{model.factors_[j].name}" + (f"\n({', '.join(others)} held)"
+                                                        if others else ""), fontsize=9)
+        handles = [Line2D([], [], color=S.TARGET, lw=2.8, label=f"target contour {target:g}")
+                   ] if target is not None else []
+        if optimum_coded is not None:
+            handles.append(Line2D([], [], marker="*", ms=13, color=S.OPTIMUM, mec=S.INK,
+                                  mew=0.6, ls="none", label="optimum (stem to the floor)"))
+        if handles:
+            fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8.5)
+        fig.subplots_adjust(left=0.02, right=0.95, bottom=0.1, top=0.92, wspace=0.15)
         fig.plugdem_tight = True  # 3-D axes' labels stick out of their boxes
     return fig
 
@@ -293,20 +314,29 @@ _PCT = [1, 5, 10, 20, 30, 50, 70, 80, 90, 95, 99]
 
 def diagnostics(model, labels: Sequence[int] | None = None, response_units: str = ""):
     """Normal probability plot, residuals vs predicted, Cook's distance (Design-Expert's
-    three; the data come from :func:`plugdem.doe.residual_diagnostics`)."""
+    three; the data come from :func:`plugdem.doe.residual_diagnostics`).
+
+    Runs of leverage 1 (the model passes through them exactly, e.g. the only runs at
+    an axial level) have no studentized residual and no Cook's distance: they are left
+    out of the three plots and named in a note below them."""
     from plugdem.doe import residual_diagnostics
 
     d = residual_diagnostics(model, labels)
+    runs = list(d["run"])
+    lev = np.asarray(d["leverage"], dtype=float)
     ext = np.asarray(d["externally_studentized"], dtype=float)
+    cook = np.asarray(d["cooks_distance"], dtype=float)
+    exact = (lev > 1 - 1e-6) | ~np.isfinite(ext)
+    keep = ~exact
     with S.styled():
-        fig = S.figure(12.0, 3.7)
+        fig = S.figure(12.0, 3.9 if exact.any() else 3.7)
         ax1, ax2, ax3 = fig.subplots(1, 3)
-        npd = d["normal_plot"]
-        r, q = np.asarray(npd["residual"], float), np.asarray(npd["normal_quantile"], float)
-        ok = np.isfinite(r)
-        ax1.plot(r[ok], q[ok], "o", color=S.SIM, mec="white", mew=0.5)
-        if ok.any():
-            lim = max(np.abs(q).max(), np.abs(r[ok]).max()) * 1.05
+        r = np.sort(ext[keep])
+        n = r.size
+        q = stats.norm.ppf((np.arange(1, n + 1) - 0.375) / (n + 0.25)) if n else r
+        ax1.plot(r, q, "o", color=S.SIM, mec="white", mew=0.5)
+        if n:
+            lim = max(np.abs(q).max(), np.abs(r).max()) * 1.05
             ax1.plot([-lim, lim], [-lim, lim], color=S.TARGET, lw=1)
         ax1.set_yticks(stats.norm.ppf(np.array(_PCT) / 100), [str(p) for p in _PCT])
         ax1.set_xlabel("externally studentized residual")
@@ -314,20 +344,27 @@ def diagnostics(model, labels: Sequence[int] | None = None, response_units: str 
         ax1.set_title("Normal probability plot")
 
         pred = np.asarray(d["predicted"], float)
-        ax2.plot(pred, ext, "o", color=S.SIM, mec="white", mew=0.5)
+        ax2.plot(pred[keep], ext[keep], "o", color=S.SIM, mec="white", mew=0.5)
         ax2.axhline(0, color=S.MUTED, lw=1)
         for lim in (-3, 3):
             ax2.axhline(lim, color=S.TARGET, lw=1, ls="--")
+        top = max(3.6, float(np.abs(ext[keep]).max(initial=0)) * 1.1)
+        ax2.set_ylim(-top, top)
         ax2.set_xlabel(f"predicted {S.label(model.response_name_, response_units)}")
         ax2.set_ylabel("externally studentized residual")
         ax2.set_title("Residuals vs predicted")
 
-        runs = d["run"]
-        cook = np.asarray(d["cooks_distance"], float)
-        ax3.bar(range(len(runs)), np.nan_to_num(cook), color=S.SIM, width=0.7)
+        x = np.arange(len(runs))
+        ax3.bar(x[keep], np.nan_to_num(cook[keep]), color=S.SIM, width=0.7)
+        for k in x[exact]:
+            ax3.annotate("leverage 1", (k, 0.03), xycoords=("data", "axes fraction"),
+                         rotation=90, ha="center", va="bottom", fontsize=7.5, color=S.MUTED)
         ax3.axhline(4 / len(runs), color=S.TARGET, lw=1, ls="--", label="4/n")
-        if np.nanmax(cook, initial=0) > 0.8:
+        c_max = float(np.nanmax(cook[keep], initial=0))
+        if c_max > 0.8:
             ax3.axhline(1.0, color=S.INK, lw=1, ls=":", label="1")
+        ax3.set_ylim(0, max(c_max, 4 / len(runs), 1.0 if c_max > 0.8 else 0) * 1.25)
+        ax3.set_xlim(-0.6, len(runs) - 0.4)
         step = max(1, len(runs) // 20)
         ax3.set_xticks(range(0, len(runs), step), [str(runs[i]) for i in range(0, len(runs),
                                                                               step)])
@@ -335,6 +372,10 @@ def diagnostics(model, labels: Sequence[int] | None = None, response_units: str 
         ax3.set_ylabel("Cook's distance")
         ax3.set_title("Cook's distance")
         ax3.legend(loc="upper right")
+        if exact.any():
+            fig.supxlabel("not shown (leverage 1, fitted exactly, residual 0 by construction): "
+                          "run " + ", ".join(str(runs[i]) for i in np.flatnonzero(exact)),
+                          fontsize=8.5, color=S.MUTED)
     return fig
 
 
@@ -394,7 +435,7 @@ def overlay(models: Mapping[str, Any], goals: Mapping[str, tuple[float, float | 
     factors = first.factors_
     at = np.array([float(f.to_coded(optimum[f.name])) for f in factors])
     with S.styled():
-        fig = S.figure(6.2, 4.8)
+        fig = S.figure(8.4, 4.8)
         ax = fig.add_subplot()
         ok_all = None
         for c, (name, model) in zip(S.SERIES, models.items(), strict=False):
@@ -420,7 +461,7 @@ def overlay(models: Mapping[str, Any], goals: Mapping[str, tuple[float, float | 
                     mfc="none", mew=1.6, label="sequential calibration")
         ax.set_xlabel(_axis_label(f0, units))
         ax.set_ylabel(_axis_label(f1, units))
-        ax.legend(loc="best", fontsize=8, frameon=True, framealpha=0.85)
+        fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", fontsize=8)
         ax.set_title(f"Overlay of the targets (dashed: ± 1 spread; desirability limits ± "
                      f"{limits_spreads:g} spreads)", fontsize=9)
     return fig

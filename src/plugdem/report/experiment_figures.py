@@ -1,28 +1,58 @@
 """Figures of the virtual tests themselves, drawn from the runs' artefacts.
 
-A run's ``Result`` is saved as JSON + NPZ (curves) in its run folder
-(``runs/<key[:2]>/<key>/``). What to draw for an experiment is a small table,
+A run's ``Result`` is saved as JSON (responses, settings) + NPZ (curves) in its run
+folder (``runs/<key[:2]>/<key>/``). What to draw for an experiment is a small table,
 :data:`EXPERIMENT_FIGURES`: for each figure, the candidate curve names (with a scale
-to the plotted unit) and the response that marks a point on it. The first candidate
-present is used; a figure whose curves no run has is skipped and the report says which
-names it looked for, so a renamed curve costs one line here, not a failed report.
+to the plotted unit) and the responses that mark a point on it. The names are the
+ones ``plugdem/experiments/<name>.py`` writes (listed per experiment below); the first
+candidate present is used. A figure whose curves no run has falls back to the run's
+own PNG when the plan asked for ``plots = true`` (``image`` keys), else it is skipped
+and the report says which names it looked for: a renamed curve costs one line here,
+not a failed report.
+
+Curves each experiment writes (``Result.curves``):
+
+* ``repose`` — ``positions`` (N × 3, m), ``radii`` (m) of the spheres on the tray,
+  ``profile_<k>_r`` / ``profile_<k>_z`` (surface profile per sector); file
+  ``side_view_png`` with ``plots``;
+* ``slide`` — ``time_s``, ``angle_deg``, ``displacement_m`` / ``displacement_mm``,
+  ``velocity_m_s`` / ``velocity_mm_s``, ``particles_on_plate``; file ``plot``;
+* ``direct_shear`` — ``normal_stress_kpa`` and ``peak_shear_stress_kpa`` (one value per
+  normal stress), and per normal stress σ (``f"{σ:g}"``) ``displacement_mm_<σ>``,
+  ``shear_stress_kpa_<σ>``, ``shear_stress_smoothed_kpa_<σ>``, ``normal_stress_kpa_<σ>``,
+  ``lower_ring_shear_stress_kpa_<σ>``, ``plate_height_mm_<σ>``, ``time_s_<σ>``; responses
+  ``peak_shear_stress_kpa_<σ>``; file ``plot``;
+* ``compression`` — ``displacement_mm`` (platen travel beyond the specimen top; < 0
+  before contact), ``force_n``, ``fit_force_n`` (the yield polynomial), ``time_s``,
+  ``bonds_broken``, ``break_time_s``, ``break_mode``; files ``force_displacement_png``,
+  ``bond_breaks_png``;
+* ``root_shear`` — ``displacement_mm``, ``force_n``, ``time_s``, ``bonds_broken``,
+  ``break_time_s``, ``break_mode``, ``positions``, ``radii``, ``clamped``; file
+  ``force_displacement_png``;
+* ``drop`` — ``time_s``, ``bonds_intact``, ``bonds_broken``, ``plate_time_s``,
+  ``plate_force_n``, ``break_time_s``, ``break_mode``, ``final_positions``,
+  ``final_radii``, ``final_in_main_body``; file ``bond_breaks_png``.
 
 Kinds:
 
 * :class:`CurveSpec` — y against x for up to a few runs (the verification replicates),
-  with a marked point (yield point, peak, sliding onset) from a response;
+  optionally with a fitted curve (dashed) and a marked point (yield point, peak,
+  sliding onset) from the responses;
 * :class:`FamilySpec` — one curve per member of a family (``shear_stress_kpa_<σ>`` vs
-  ``displacement_mm_<σ>``: direct shear at each normal stress);
+  ``displacement_mm_<σ>``: direct shear at each normal stress), raw and smoothed, with
+  each member's peak;
 * :class:`MohrCoulombSpec` — peak shear stress vs normal stress with the fitted
   Mohr–Coulomb line τ = c + σ tan φ, beside the study's Table 3 measurements;
-* :class:`PileSpec` — the pile's side view with the fitted flanks: the run's own
-  ``repose_side.png`` when present, else recomputed from the ``positions`` and ``radii``
-  curves (:func:`plugdem.experiments.pile.measure_repose_angle`, ``plot_pile``);
-* bond counts over time (:data:`BOND_CURVES`) for every experiment that records them.
+* :class:`PileSpec` — the pile's side view with the fitted flanks and the surface
+  profiles of every sector, recomputed from ``positions`` and ``radii`` with the run's
+  own measurement settings (:func:`plugdem.experiments.pile.measure_repose_angle`);
+* :class:`BondSpec` — bond breaks over time, for every experiment that records them
+  (a note when an experiment that should record them has not).
 """
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import shutil
@@ -50,6 +80,10 @@ class CurveSpec:
     mark_x: tuple[str, ...] = ()  # responses giving its x (else found on the curve)
     mark_label: str = ""
     mark_vertical: bool = False  # mark_x as a vertical line (e.g. sliding onset angle)
+    fit: Candidates = ()  # a fitted curve over the same x, drawn dashed
+    fit_label: str = "fit"
+    fit_x_min: float | None = None  # draw the fit only where x ≥ this
+    image: tuple[str, ...] = ()  # the run's own figure (artefact keys) if the curves lack
     caption: str = ""
 
 
@@ -62,6 +96,9 @@ class FamilySpec:
     member_label: str  # with {k}
     xlabel: str
     ylabel: str
+    smooth_pattern: str = ""  # a smoothed version of y_pattern, with {k}
+    peak_pattern: str = ""  # response with the member's peak value, with {k}
+    image: tuple[str, ...] = ()
     caption: str = ""
 
 
@@ -72,18 +109,26 @@ class MohrCoulombSpec:
     tau: Candidates = (("peak_shear_stress_kpa", 1.0),)
     phi: tuple[str, ...] = ("friction_angle_deg",)
     cohesion: tuple[str, ...] = ("cohesion_kpa",)
+    image: tuple[str, ...] = ()
     caption: str = ("Peak shear stress against normal stress with the fitted Mohr–Coulomb "
-                    "line τ = c + σ tan φ; open squares: the study's measurements (Table 3).")
+                    "line τ = c + σ tan φ of each run, beside the study's measurements "
+                    "(Table 3, open squares) and its published line (dashed).")
 
 
 @dataclass(frozen=True)
 class PileSpec:
     name: str = "pile_side_view"
-    image: tuple[str, ...] = ("side_view_png",)  # artefact keys of a ready-made figure
+    image: tuple[str, ...] = ("side_view_png",)  # the run's own figure, if no curves
     positions: str = "positions"
     radii: str = "radii"
-    caption: str = ("Side view of the pile (a slab through its axis) with the flank lines "
-                    "fitted to the surface profile in the sectors seen side-on.")
+    response: str = "angle_of_repose_deg"
+    center_xy: tuple[float, float] = (0.0, 0.0)  # the funnel / cylinder axis (repose.py)
+    caption: str = ("Top: side view of the pile (a slab through its axis, spheres to scale) "
+                    "with the flank lines fitted in the sectors seen side-on. Bottom left: "
+                    "the surface profile (highest sphere top per radial bin) of every sector, "
+                    "the flank points used (filled) and each sector's Theil–Sen line. Bottom "
+                    "right: each sector's angle (same colours) and their mean ± sd, the "
+                    "run's angle of repose.")
 
 
 @dataclass(frozen=True)
@@ -94,7 +139,9 @@ class BondSpec:
     broken: Candidates = (("bonds_broken", 1.0), ("broken_bonds", 1.0), ("bond_broken", 1.0),
                           ("n_broken_bonds", 1.0))
     intact: Candidates = (("bonds_intact", 1.0), ("intact_bonds", 1.0), ("bond_intact", 1.0))
-    caption: str = "Cumulative number of broken bonds (and intact bonds) over the test."
+    image: tuple[str, ...] = ("bond_breaks_png",)
+    caption: str = ("Cumulative number of broken bonds over the test (dotted, right axis: "
+                    "bonds still intact, where the test records them).")
 
 
 @dataclass(frozen=True)
@@ -114,34 +161,51 @@ _FORCE = (("force_n", 1.0), ("force_N", 1.0), ("platen_force_n", 1.0), ("force",
 EXPERIMENT_FIGURES: dict[str, list[Spec]] = {
     "compression": [CurveSpec(
         "force_displacement", "Composite compression", _DISP, _FORCE,
-        "platen displacement (mm)", "force (N)",
+        "platen travel beyond the specimen top (mm)", "force (N)",
         mark_y=("yield_force_n", "yield_force_N", "yield_limit_n"),
         mark_x=("yield_displacement_mm",), mark_label="yield point",
+        fit=(("fit_force_n", 1.0),), fit_label="polynomial fit", fit_x_min=0.0,
+        image=("force_displacement_png",),
         caption="Force–displacement curves of the composite (root + substrate) between the "
-                "platens, with the yield point from the polynomial fit.")],
+                "platens, the polynomial fit (dashed) and the yield point found on it.")],
     "root_shear": [CurveSpec(
         "shear_force_displacement", "Single-root shear", _DISP,
         (("shear_force_n", 1.0), ("force_n", 1.0), ("force_N", 1.0)),
-        "displacement (mm)", "shear force (N)",
-        mark_y=("root_shear_force_n", "peak_shear_force_n", "peak_force_n", "shear_force_n"),
-        mark_label="peak",
-        caption="Shear force against displacement of the single-root shear test "
-                "(elastic, strengthening, fibre fracture, residual friction).")],
+        "blade displacement beyond first touch (mm)", "shear force (N)",
+        mark_y=("peak_shear_force_n", "root_shear_force_n", "peak_force_n", "shear_force_n"),
+        mark_label="peak", image=("force_displacement_png",),
+        caption="Blade force against displacement of the single-root shear test (elastic "
+                "rise, fibre fracture, residual friction) with the peak, the measured "
+                "response.")],
     "direct_shear": [
         FamilySpec("shear_stress_curves", "Direct shear", "displacement_mm_{k}",
                    "shear_stress_kpa_{k}", "σ = {k} kPa", "shear displacement (mm)",
-                   "shear stress (kPa)",
-                   caption="Shear stress against shear displacement at each normal stress "
-                           "(raw signal; the peak is taken from the smoothed curve)."),
+                   "shear stress (kPa)", smooth_pattern="shear_stress_smoothed_kpa_{k}",
+                   peak_pattern="peak_shear_stress_kpa_{k}", image=("plot",),
+                   caption="Shear stress against shear displacement at each normal stress: "
+                           "raw signal (thin, light), smoothed (thick) and the peak taken "
+                           "from the smoothed curve (circle)."),
         MohrCoulombSpec()],
     "repose": [PileSpec()],
-    "slide": [CurveSpec(
-        "slide_displacement", "Tilting plate", (("angle_deg", 1.0),),
-        (("displacement_mm", 1.0), ("displacement_m", 1e3)), "plate angle (deg)",
-        "bed displacement along the plate (mm)", mark_x=("sliding_angle_deg",),
-        mark_label="sliding onset", mark_vertical=True,
-        caption="Displacement of the substrate bed against the plate angle; the vertical "
-                "line is the measured sliding angle (onset of continuous sliding).")],
+    "slide": [
+        CurveSpec("slide_displacement", "Tilting plate: displacement", (("angle_deg", 1.0),),
+                  (("displacement_mm", 1.0), ("displacement_m", 1e3)), "plate angle (deg)",
+                  "bed displacement along the plate (mm)", mark_x=("sliding_angle_deg",),
+                  mark_label="sliding angle", mark_vertical=True, image=("plot",),
+                  caption="Mean displacement of the substrate bed along the plate against "
+                          "the plate angle; dashed vertical: the measured sliding angle "
+                          "(onset of continuous sliding)."),
+        CurveSpec("slide_velocity", "Tilting plate: velocity", (("angle_deg", 1.0),),
+                  (("velocity_mm_s", 1.0), ("velocity_m_s", 1e3)), "plate angle (deg)",
+                  "bed velocity relative to the plate (mm/s)", mark_x=("sliding_angle_deg",),
+                  mark_label="sliding angle", mark_vertical=True,
+                  caption="Mean velocity of the bed relative to the plate against the plate "
+                          "angle: the sliding angle is where it rises past the threshold for "
+                          "good.")],
+    "drop": [CurveSpec(
+        "plate_force", "Drop: force on the plate", (("plate_time_s", 1e3),),
+        (("plate_force_n", 1.0),), "time (ms)", "force on the plate (N)",
+        caption="Force of the composite on the plate during the impact.")],
     "standin": [CurveSpec(
         "standin_signal", "Stand-in signal", (("t", 1.0),), (("y", 1.0),),
         "time (s)", "y1 (deg)",
@@ -149,20 +213,28 @@ EXPERIMENT_FIGURES: dict[str, list[Spec]] = {
                 "shows that curves are read from the runs' NPZ files.")],
 }
 BOND_CURVES = BondSpec()
+# experiments whose runs record bond breaks: a note when their curves are missing
+BOND_EXPERIMENTS = frozenset({"compression", "root_shear", "drop"})
 
 
 def specs_for(experiment: str) -> list[Spec]:
     return [*EXPERIMENT_FIGURES.get(experiment, []), BOND_CURVES]
 
 
+def expected(spec: Spec, experiment: str) -> bool:
+    """Whether a missing figure deserves a note (bond curves only where recorded)."""
+    return not isinstance(spec, BondSpec) or experiment in BOND_EXPERIMENTS
+
+
 @dataclass
 class RunCurves:
-    """A run's curves (NPZ) and responses, loaded for plotting."""
+    """A run's curves (NPZ), responses and settings, loaded for plotting."""
 
     label: str
     curves: dict[str, np.ndarray]
     responses: dict[str, float]
     artefacts: dict[str, str] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
 
     def pick(self, cands: Candidates) -> tuple[np.ndarray, str] | None:
         for name, scale in cands:
@@ -191,39 +263,70 @@ def load_runs(data, records, limit: int = 4) -> list[RunCurves]:
                     curves = {k: z[k] for k in z.files}
             except (OSError, ValueError):
                 curves = {}
+        settings: dict[str, Any] = {}
+        js = data.artefact(rec.artefacts.get("json"))
+        if js is not None:
+            try:
+                settings = dict((json.loads(js.read_text()).get("inputs") or {})
+                                .get("settings") or {})
+            except (OSError, ValueError, AttributeError):
+                settings = {}
         out.append(RunCurves(f"seed {rec.seed}", curves, dict(rec.responses or {}),
-                             dict(rec.artefacts)))
+                             dict(rec.artefacts), settings))
         if len(out) >= limit:
             break
     return out
 
 
 def looked_for(spec: Spec) -> str:
+    img = getattr(spec, "image", ())
+    alt = f"; or the run's own figure ({', '.join(img)}, with plots = true)" if img else ""
     if isinstance(spec, CurveSpec):
-        return (f"x: {', '.join(n for n, _ in spec.x)}; y: {', '.join(n for n, _ in spec.y)}")
+        return (f"x: {', '.join(n for n, _ in spec.x)}; y: {', '.join(n for n, _ in spec.y)}"
+                + alt)
     if isinstance(spec, FamilySpec):
-        return f"{spec.x_pattern}, {spec.y_pattern}"
+        return f"{spec.x_pattern}, {spec.y_pattern}" + alt
     if isinstance(spec, MohrCoulombSpec):
         return f"{spec.sigma[0][0]}, {spec.tau[0][0]}"
     if isinstance(spec, PileSpec):
-        return f"artefact {spec.image[0]} or curves {spec.positions}, {spec.radii}"
+        return f"curves {spec.positions}, {spec.radii}" + alt
     return (f"time: {', '.join(n for n, _ in spec.time)}; broken: "
-            f"{', '.join(n for n, _ in spec.broken)}")
+            f"{', '.join(n for n, _ in spec.broken)}" + alt)
 
 
 def draw(spec: Spec, runs: list[RunCurves], out_stem: Path):
-    """A figure for ``spec`` from ``runs``: a matplotlib Figure, a Path to a PNG written
-    at ``out_stem``, an :class:`ArtefactImage` to copy, or None when the runs lack what
-    it needs."""
+    """A figure for ``spec`` from ``runs``: a matplotlib Figure, an
+    :class:`ArtefactImage` to copy (the run's own figure, when the curves are missing),
+    or None when the runs have neither."""
     if isinstance(spec, CurveSpec):
-        return _curves(spec, runs)
-    if isinstance(spec, FamilySpec):
-        return _family(spec, runs)
-    if isinstance(spec, MohrCoulombSpec):
-        return _mohr_coulomb(spec, runs)
-    if isinstance(spec, PileSpec):
-        return _pile(spec, runs, out_stem)
-    return _bonds(spec, runs)
+        fig = _curves(spec, runs)
+    elif isinstance(spec, FamilySpec):
+        fig = _family(spec, runs)
+    elif isinstance(spec, MohrCoulombSpec):
+        fig = _mohr_coulomb(spec, runs)
+    elif isinstance(spec, PileSpec):
+        fig = _pile(spec, runs)
+    else:
+        fig = _bonds(spec, runs)
+    if fig is not None:
+        return fig
+    for r in runs:
+        for key in getattr(spec, "image", ()):
+            rel = r.artefacts.get(key)
+            if rel and str(rel).lower().endswith(".png"):
+                return ArtefactImage(rel)
+    return None
+
+
+def _legend(fig, ax, n_series: int) -> None:
+    """The legend beside the axes when there are several runs, inside otherwise."""
+    handles, labels = ax.get_legend_handles_labels()
+    if not handles:
+        return
+    if n_series > 1 or len(handles) > 3:
+        fig.legend(handles, labels, loc="outside right upper", fontsize=8)
+    else:
+        ax.legend(handles, labels, loc="best", frameon=True, framealpha=0.85)
 
 
 def _curves(spec: CurveSpec, runs: list[RunCurves]):
@@ -233,31 +336,45 @@ def _curves(spec: CurveSpec, runs: list[RunCurves]):
     if not have:
         return None
     with S.styled():
-        fig = S.figure(6.4, 4.0)
+        fig = S.figure(7.4 if len(have) > 1 else 6.4, 4.0)
         ax = fig.add_subplot()
+        marked = False
         for c, (r, (x, _), (y, _)) in zip(S.SERIES, have, strict=False):
             ax.plot(x, y, color=c, lw=1.4, label=r.label, alpha=0.9)
+            f = r.pick(spec.fit) if spec.fit else None
+            if f is not None and len(f[0]) == len(x):
+                sel = x >= spec.fit_x_min if spec.fit_x_min is not None else np.ones_like(
+                    x, dtype=bool)
+                ax.plot(x[sel], f[0][sel], color=c, ls="--", lw=1.1)
             my, mx = r.response(spec.mark_y), r.response(spec.mark_x)
             if spec.mark_vertical and mx is not None:
                 ax.axvline(mx, color=c, ls="--", lw=1.1)
+                ax.annotate(f"{mx:.2f}°" if "deg" in spec.xlabel else f"{mx:.3g}",
+                            (mx, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12),
+                            textcoords="offset points", fontsize=8, color=c)
+                marked = True
                 continue
             if my is None and mx is None:
                 continue
             if mx is None:  # first point where the curve reaches the marked value
-                idx = np.flatnonzero(y >= my)
+                idx = np.flatnonzero(y >= my - 1e-12 * abs(my))
                 mx = float(x[idx[0]]) if idx.size else float(x[int(np.argmax(y))])
             if my is None:
                 my = float(np.interp(mx, x, y))
-            ax.plot([mx], [my], "o", ms=9, mfc="none", mec=S.TARGET, mew=1.8)
-        if spec.mark_label and any(r.response(spec.mark_y + spec.mark_x) is not None
-                                   for r, _, _ in have):
-            style = dict(color=S.TARGET, ls="--") if spec.mark_vertical else dict(
+            ax.plot([mx], [my], "o", ms=9, mfc="none", mec=S.TARGET, mew=1.8, zorder=5)
+            ax.annotate(f"{my:.3g}", (mx, my), xytext=(7, 4), textcoords="offset points",
+                        fontsize=8, color=S.TARGET)
+            marked = True
+        if spec.fit and any(r.pick(spec.fit) is not None for r, _, _ in have):
+            ax.plot([], [], color=S.MUTED, ls="--", lw=1.1, label=spec.fit_label)
+        if spec.mark_label and marked:
+            style = dict(color=S.MUTED, ls="--") if spec.mark_vertical else dict(
                 marker="o", mfc="none", mec=S.TARGET, mew=1.8, ls="none", ms=9)
             ax.plot([], [], label=spec.mark_label, **style)
         ax.set_xlabel(spec.xlabel)
         ax.set_ylabel(spec.ylabel)
         ax.set_title(spec.title)
-        ax.legend(loc="best")
+        _legend(fig, ax, len(have))
     return fig
 
 
@@ -275,16 +392,35 @@ def _family(spec: FamilySpec, runs: list[RunCurves]):
         return None
     members.sort(key=lambda s: float(s) if _isnum(s) else math.inf)
     with S.styled():
-        fig = S.figure(6.4, 4.0)
+        fig = S.figure(7.6, 4.2)
         ax = fig.add_subplot()
         for c, k in zip(S.SERIES, members, strict=False):
             x = np.asarray(run.curves[spec.x_pattern.format(k=k)], float)
             y = np.asarray(run.curves[spec.y_pattern.format(k=k)], float)
-            ax.plot(x, y, color=c, lw=1.0, alpha=0.85, label=spec.member_label.format(k=k))
+            sm = run.curves.get(spec.smooth_pattern.format(k=k)) if spec.smooth_pattern \
+                else None
+            label = spec.member_label.format(k=k)
+            if sm is not None and len(sm) == len(x):
+                ax.plot(x, y, color=c, lw=0.6, alpha=0.35)
+                ys = np.asarray(sm, float)
+                ax.plot(x, ys, color=c, lw=1.6, label=label)
+            else:
+                ys = y
+                ax.plot(x, y, color=c, lw=1.0, alpha=0.85, label=label)
+            peak = run.response([spec.peak_pattern.format(k=k)]) if spec.peak_pattern else None
+            if peak is not None and len(ys):
+                i = int(np.nanargmin(np.abs(ys - peak)))
+                ax.plot([x[i]], [peak], "o", ms=8, mfc="white", mec=c, mew=1.8, zorder=5)
+                ax.annotate(f"{peak:.3g}", (x[i], peak), xytext=(4, 5),
+                            textcoords="offset points", fontsize=8, color=c)
+        if spec.peak_pattern:
+            ax.plot([], [], "o", ms=8, mfc="white", mec=S.INK, mew=1.8, ls="none",
+                    label="peak (kPa)")
         ax.set_xlabel(spec.xlabel)
         ax.set_ylabel(spec.ylabel)
+        ax.set_ylim(bottom=min(0.0, ax.get_ylim()[0]))
         ax.set_title(f"{spec.title} ({run.label})")
-        ax.legend(loc="best")
+        fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", fontsize=8)
     return fig
 
 
@@ -297,26 +433,29 @@ def _isnum(s: str) -> bool:
 
 
 def _mohr_coulomb(spec: MohrCoulombSpec, runs: list[RunCurves]):
-    run = next((r for r in runs if r.pick(spec.sigma) and r.pick(spec.tau)), None)
-    if run is None:
+    have = [r for r in runs if r.pick(spec.sigma) and r.pick(spec.tau)]
+    if not have:
         return None
-    sig, tau = run.pick(spec.sigma)[0], run.pick(spec.tau)[0]
-    phi, c = run.response(spec.phi), run.response(spec.cohesion)
     from plugdem.experiments.mohr_coulomb import table3_measured
 
     with S.styled():
-        fig = S.figure(6.0, 4.2)
+        fig = S.figure(8.2, 4.4)
         ax = fig.add_subplot()
-        s_max = float(max(sig.max(), 200.0)) * 1.08
+        s_max = max(float(r.pick(spec.sigma)[0].max()) for r in have)
+        s_max = max(s_max, 200.0) * 1.08
         grid = np.linspace(0, s_max, 50)
-        ax.plot(sig, tau, "o", color=S.SIM, ms=7, label=f"simulated peaks ({run.label})")
-        if phi is not None and c is not None:
-            ax.plot(grid, c + grid * math.tan(math.radians(phi)), color=S.SIM,
-                    label=f"fit: φ = {phi:.2f}°, c = {c:.2f} kPa")
+        for c, r in zip(S.SERIES, have, strict=False):
+            sig, tau = r.pick(spec.sigma)[0], r.pick(spec.tau)[0]
+            phi, coh = r.response(spec.phi), r.response(spec.cohesion)
+            text = f"{r.label}: peaks"
+            ax.plot(sig, tau, "o", color=c, ms=7, label=text)
+            if phi is not None and coh is not None:
+                ax.plot(grid, coh + grid * math.tan(math.radians(phi)), color=c, lw=1.3,
+                        label=f"{r.label}: φ = {phi:.2f}°, c = {coh:.2f} kPa")
         try:
             ms, mt = table3_measured()
             ax.plot(ms / 1e3, mt / 1e3, "s", mfc="none", mec=S.TARGET, mew=1.5, ms=7,
-                    label="measured (study, Table 3)")
+                    label="study: measured (Table 3)")
         except (OSError, ValueError):
             pass
         # the study's published line (a least-squares fit of Table 3 gives it)
@@ -328,25 +467,127 @@ def _mohr_coulomb(spec: MohrCoulombSpec, runs: list[RunCurves]):
         ax.set_xlabel("normal stress σ (kPa)")
         ax.set_ylabel("shear strength τ (kPa)")
         ax.set_title("Mohr–Coulomb failure envelope")
-        ax.legend(loc="upper left")
+        fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", fontsize=8)
     return fig
 
 
-def _pile(spec: PileSpec, runs: list[RunCurves], out_stem: Path):
-    for r in runs:
-        for key in spec.image:
-            if r.artefacts.get(key):
-                return ArtefactImage(r.artefacts[key])
+def _pile(spec: PileSpec, runs: list[RunCurves]):
     run = next((r for r in runs if spec.positions in r.curves and spec.radii in r.curves), None)
     if run is None:
         return None
-    from plugdem.experiments.pile import measure_repose_angle, plot_pile
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle
 
-    x, rad = run.curves[spec.positions], run.curves[spec.radii]
-    angle = measure_repose_angle(x, rad, floor_z=0.0)
-    out = out_stem.with_suffix(".png")
-    plot_pile(x, rad, angle, out, title=f"angle of repose ({run.label})")
-    return Path(out)
+    from plugdem.experiments.pile import measure_repose_angle
+
+    x = np.asarray(run.curves[spec.positions], float)
+    rad = np.asarray(run.curves[spec.radii], float)
+    kw: dict[str, Any] = {"floor_z": 0.0, "center_xy": spec.center_xy}
+    if run.settings.get("n_sectors"):
+        kw["n_sectors"] = int(run.settings["n_sectors"])
+    if run.settings.get("flank"):
+        kw["flank"] = tuple(float(f) for f in run.settings["flank"])
+    angle = measure_repose_angle(x, rad, **kw)
+    cx, cy = angle.center_xy
+    measured = run.response([spec.response])
+    slab_half = max(3 * rad.mean(), 2e-3)
+    flank = kw.get("flank", (0.2, 0.8))
+    with S.styled():
+        fig = S.figure(9.6, 7.4)
+        grid = fig.add_gridspec(2, 2, height_ratios=[1.0, 1.25], width_ratios=[1.5, 1])
+        ax = fig.add_subplot(grid[0, :])
+        ax2 = fig.add_subplot(grid[1, 0])
+        ax3 = fig.add_subplot(grid[1, 1])
+        cmap = _cmap(len(angle.profiles))
+
+        # side view: the slab through the axis, spheres to scale, flanks seen side-on
+        slab = np.abs(x[:, 1] - cy) < slab_half
+        circles = [Circle(((xi - cx) * 1e3, zi * 1e3), ri * 1e3)
+                   for xi, zi, ri in zip(x[slab, 0], x[slab, 2], rad[slab], strict=True)]
+        ax.add_collection(PatchCollection(circles, facecolor="#b08d57", edgecolor="#6b4f2a",
+                                          linewidth=0.3, alpha=0.9))
+        reach = float(np.abs(x[slab, 0] - cx).max()) if slab.any() else 0.0
+        for k, prof in enumerate(angle.profiles):
+            if prof["fit"] is None:
+                continue
+            th = math.radians(prof["theta_deg"])
+            if abs(math.cos(th)) < 0.7:  # sectors seen side-on in this view
+                continue
+            slope, icpt, ang = prof["fit"]
+            rline = np.linspace(0, -icpt / slope if slope < 0 else prof["r"].max(), 10)
+            reach = max(reach, float(rline[-1]))
+            sign = 1 if math.cos(th) > 0 else -1
+            ax.plot(sign * rline * 1e3, (icpt + slope * rline) * 1e3, color=cmap(k), lw=1.8,
+                    label=f"sector {k + 1}: {ang:.1f}°")
+        ax.axhline(0, color="0.3", lw=1)
+        ax.set_aspect("equal")
+        lim = reach * 1e3 * 1.08 + 1
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-1, angle.height_m * 1e3 * 1.25 + 1)
+        ax.set_xlabel("x through the axis (mm)")
+        ax.set_ylabel("height (mm)")
+        ax.set_title(f"Side view of the pile ({run.label}; spheres with |y| < "
+                     f"{slab_half * 1e3:.1f} mm) and the flank lines fitted side-on",
+                     fontsize=9.5)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize=7.5, frameon=True, framealpha=0.85)
+
+        # surface profile of every sector, flank points, fitted lines
+        for k, prof in enumerate(angle.profiles):
+            c = cmap(k)
+            r_mm, z_mm = prof["r"] * 1e3, prof["z"] * 1e3
+            ax2.plot(r_mm, z_mm, ".", color=c, ms=3, alpha=0.4)
+            m = prof["flank"]
+            ax2.plot(r_mm[m], z_mm[m], "o", color=c, ms=3.5)
+            if prof["fit"] is not None:
+                slope, icpt, _ = prof["fit"]
+                rr = prof["r"][m]
+                line = np.array([rr.min(), rr.max()])
+                ax2.plot(line * 1e3, (icpt + slope * line) * 1e3, color=c, lw=1.3)
+        h = angle.height_m * 1e3
+        ax2.axhspan(flank[0] * h, flank[1] * h, color=S.MUTED, alpha=0.12, lw=0,
+                    label=f"flank band ({flank[0]:.0%}–{flank[1]:.0%} of the height)")
+        ax2.set_xlabel("distance from the axis (mm)")
+        ax2.set_ylabel("surface height (mm)")
+        ax2.set_xlim(0, max(float(np.nanmax(np.where(np.isfinite(p["z"]), p["r"], 0.0)))
+                            for p in angle.profiles) * 1e3 * 1.03)
+        ax2.set_ylim(bottom=0)
+        ax2.set_title("Surface profiles (filled: flank points) and fits", fontsize=9.5)
+        ax2.legend(loc="upper right", fontsize=7.5)
+
+        # angle per sector
+        fitted = [(k, p["fit"][2]) for k, p in enumerate(angle.profiles) if p["fit"]]
+        ax3.axhspan(angle.angle_deg - angle.std_deg, angle.angle_deg + angle.std_deg,
+                    color=S.SIM, alpha=0.12, lw=0, label="mean ± sd")
+        ax3.axhline(angle.angle_deg, color=S.SIM, lw=1.4,
+                    label=f"mean {angle.angle_deg:.2f}°")
+        for k, a in fitted:
+            ax3.plot([angle.profiles[k]["theta_deg"]], [a], "o", color=cmap(k), ms=8,
+                     mec=S.INK, mew=0.5)
+        ax3.set_xticks([p["theta_deg"] for p in angle.profiles],
+                       [str(k + 1) for k in range(len(angle.profiles))])
+        ax3.set_xlim(0, 360)
+        ax3.set_xlabel("sector (azimuth 0–360°)")
+        ax3.set_ylabel("flank angle (deg)")
+        lo = min([a for _, a in fitted] + [angle.angle_deg - angle.std_deg])
+        hi = max([a for _, a in fitted] + [angle.angle_deg + angle.std_deg])
+        pad = max(1.0, 0.25 * (hi - lo))
+        ax3.set_ylim(lo - pad, hi + 2 * pad)
+        title = f"Angle per sector ({len(fitted)} fitted)"
+        if measured is not None and abs(measured - angle.angle_deg) > 0.01:
+            title += f"; the run's response: {measured:.2f}°"
+        ax3.set_title(title, fontsize=9.5)
+        ax3.legend(loc="upper right", fontsize=7.5, ncol=2)
+    return fig
+
+
+def _cmap(n: int):
+    import matplotlib as mpl
+
+    if n <= 10:  # distinct colours per sector
+        return mpl.colormaps["tab10"]
+    base = mpl.colormaps["viridis"]
+    return lambda k: base(k / max(n - 1, 1))
 
 
 def copy_artefact(data, rel: str, out_stem: Path) -> Path | None:
@@ -369,22 +610,27 @@ def _bonds(spec: BondSpec, runs: list[RunCurves]):
         have.append((r, t[0], b[0], r.pick(spec.intact)))
     if not have:
         return None
+    t_max = max(float(np.nanmax(t)) for _, t, _, _ in have)
+    ms = t_max < 1.0
     with S.styled():
-        fig = S.figure(6.4, 3.8)
+        fig = S.figure(7.4, 3.9)
         ax = fig.add_subplot()
         ax2 = None
         for c, (r, t, b, intact) in zip(S.SERIES, have, strict=False):
-            ax.step(t, b, where="post", color=c, label=f"broken ({r.label})")
+            tt = t * 1e3 if ms else t
+            ax.step(tt, b, where="post", color=c, label=f"broken ({r.label})")
             if intact is not None and len(intact[0]) == len(t):
                 ax2 = ax2 or ax.twinx()
-                ax2.plot(t, intact[0], color=c, ls=":", lw=1.1)
-        ax.set_xlabel("time (s)")
+                ax2.plot(tt, intact[0], color=c, ls=":", lw=1.1)
+        ax.set_xlabel("time (ms)" if ms else "time (s)")
         ax.set_ylabel("broken bonds (cumulative)")
+        ax.set_ylim(bottom=0)
         if ax2 is not None:
             ax2.set_ylabel("intact bonds (dotted)")
             ax2.spines["right"].set_visible(True)
+            ax.plot([], [], color=S.MUTED, ls=":", label="intact (right axis)")
         ax.set_title("Bond breakage")
-        ax.legend(loc="upper left")
+        fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", fontsize=8)
     return fig
 
 
@@ -407,15 +653,34 @@ def representative_records(data, block) -> tuple[list, str]:
     return recs[-3:], "last finished runs of the block"
 
 
+_NUM = re.compile(r"(?<=_)-?\d+(?:\.\d+)?(?:e[+-]?\d+)?(?=_|$)")
+
+
 def curve_names(runs: list[RunCurves]) -> list[str]:
+    """The curves the runs stored, families folded (``shear_stress_kpa_{50, 100}``)."""
     names: set[str] = set()
     for r in runs:
         names |= set(r.curves)
-    return sorted(names)
+    groups: dict[str, list[str]] = {}
+    for n in sorted(names):
+        keys = _NUM.findall(n)
+        if len(keys) == 1:
+            groups.setdefault(_NUM.sub("{}", n), []).append(keys[0])
+        else:
+            groups.setdefault(n, [])
+    out = []
+    for g, ks in groups.items():
+        if len(ks) > 1:
+            ks = sorted(ks, key=lambda s: float(s))
+            out.append(g.replace("{}", "{" + ", ".join(ks) + "}"))
+        else:
+            out.append(g.replace("{}", ks[0]) if ks else g)
+    return out
 
 
 def describe_missing(spec: Spec) -> str:
-    return f"{getattr(spec, 'name', 'figure')}: no run has its curves ({looked_for(spec)})"
+    return f"{getattr(spec, 'name', 'figure')}: not drawn, no run has its curves " \
+           f"({looked_for(spec)})"
 
 
 def as_mapping(spec: Spec) -> Mapping[str, Any]:  # for --json / docs

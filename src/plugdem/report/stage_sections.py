@@ -440,17 +440,23 @@ def render_experiment(b, blk: BlockInfo) -> None:
         b.add(H.note(f"Curves of {len(runs)} run(s) from the {source} "
                      f"({', '.join(r.label for r in runs)}); curves stored: "
                      f"{', '.join(E.curve_names(runs)) or 'none'}."))
-        missing = []
+        notes = []
         for spec in E.specs_for(blk.experiment):
-            stem_name = spec.name
-            html = b.figure(stem_name, lambda spec=spec, stem_name=stem_name: E.draw(
-                spec, runs, b.fig_dir / f"{b.sections[-1].id}-{stem_name}"),
-                _caption(spec), svg=not isinstance(spec, E.PileSpec), kind=spec.name)
-            if html:
-                b.add(html)
-            elif not isinstance(spec, E.BondSpec):
-                missing.append(E.describe_missing(spec))
-        for m in missing:
+            stem = b.fig_dir / f"{b.sections[-1].id}-{spec.name}"
+            try:
+                obj = E.draw(spec, runs, stem)
+            except Exception as exc:  # noqa: BLE001 - drawn as a note by b.figure
+                obj = exc
+            if obj is None:
+                if E.expected(spec, blk.experiment):
+                    notes.append(E.describe_missing(spec))
+                continue
+            b.add(b.figure(spec.name, lambda obj=obj: _raise_or(obj), _caption(spec),
+                           svg=not isinstance(spec, E.PileSpec), kind=spec.name))
+            if isinstance(obj, E.ArtefactImage):
+                notes.append(f"{spec.name}: the runs lack its curves ({E.looked_for(spec)}); "
+                             "shown is the run's own figure")
+        for m in notes:
             b.add(H.note(m, "missing"))
         if blk.experiment not in E.EXPERIMENT_FIGURES:
             b.add(H.note(f"no figure mapping for experiment {blk.experiment!r} "
@@ -460,6 +466,12 @@ def render_experiment(b, blk: BlockInfo) -> None:
         b.add(H.note(f"The test figures could not be drawn ({type(exc).__name__}: {exc}).",
                      "bad"))
     b.end()
+
+
+def _raise_or(obj):
+    if isinstance(obj, Exception):
+        raise obj
+    return obj
 
 
 def _caption(spec) -> str:

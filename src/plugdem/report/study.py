@@ -133,3 +133,64 @@ def error_vs_study(q: StudyQuantity, mean: float | None) -> float | None:
     if mean is None or not q.target:
         return None
     return 100.0 * (mean - q.target) / q.target
+
+
+def errors_figure(rows: list[dict[str, Any]], tolerance_percent: float = 7.0):
+    """One line per study quantity: the study's own error and plugdem's (verified, and
+    at a bayes stage's posterior mode), in % of the study's target, with the ±
+    ``tolerance_percent`` band; quantities this campaign did not measure say so."""
+    import numpy as np
+
+    from plugdem.report import style as S
+
+    n = len(rows)
+    with S.styled():
+        fig = S.figure(9.6, 0.5 * n + 1.6)
+        ax = fig.add_subplot()
+        ax.axvspan(-tolerance_percent, tolerance_percent, color=S.OPTIMUM, alpha=0.08, lw=0,
+                   label=f"± {tolerance_percent:g} % (engineering tolerance)")
+        ax.axvline(0, color=S.MUTED, lw=1)
+        labels, errs = [], [0.0]
+        for i, r in enumerate(rows):
+            q = r["quantity"]
+            labels.append(f"{q.label}\n(target {q.target:g} {q.units})")
+            y = n - 1 - i
+            if q.error_percent is not None and q.simulated is not None:
+                e = 100.0 * (q.simulated - q.target) / q.target
+                errs.append(e)
+                ax.plot([e], [y + 0.15], "s", mfc="white", mec=S.TARGET, mew=1.6, ms=8,
+                        label="study's simulated value" if "s" not in _seen(ax) else None)
+            else:
+                ax.annotate("study: not reported", (0, y + 0.15), xytext=(6, 0),
+                            textcoords="offset points", va="center", fontsize=8,
+                            color=S.TARGET)
+            mean = (r.get("measured") or {}).get("mean")
+            e = error_vs_study(q, mean)
+            if e is not None:
+                errs.append(e)
+                ax.plot([e], [y - 0.15], "o", color=S.SIM, ms=8,
+                        label="plugdem (verified)" if "o" not in _seen(ax) else None)
+            bmean = (r.get("bayes") or {}).get("mean")
+            eb = error_vs_study(q, bmean)
+            if eb is not None:
+                errs.append(eb)
+                ax.plot([eb], [y - 0.15], "^", color=S.SECOND, ms=8,
+                        label="plugdem (posterior mode)" if "^" not in _seen(ax) else None)
+            if e is None and eb is None:
+                ax.annotate(f"plugdem: {r['status']}", (1.0, y), xycoords=("axes fraction",
+                                                                           "data"),
+                            xytext=(-4, 0), textcoords="offset points", ha="right",
+                            va="center", fontsize=8, color=S.MUTED)
+        span = max(tolerance_percent * 1.6, max(abs(v) for v in errs) * 1.15)
+        ax.set_xlim(-span, span)
+        ax.set_ylim(-0.7, n - 0.3)
+        ax.set_yticks(np.arange(n)[::-1], labels, fontsize=8.5)
+        ax.set_xlabel("error relative to the study's target (%)")
+        ax.set_title("The study's targets: its own simulated error and this campaign's")
+        fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=4,
+                   fontsize=8)
+    return fig
+
+
+def _seen(ax) -> set[str]:
+    return {ln.get_marker() for ln in ax.lines if not str(ln.get_label()).startswith("_")}
