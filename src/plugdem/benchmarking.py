@@ -22,7 +22,7 @@ import plugdem
 from plugdem.build.box import box_bed
 from plugdem.build.settle import settle
 from plugdem.engine.simulation import Simulation
-from plugdem.presets import interactions_from, load_preset, materials_from
+from plugdem.presets import bond_specs_from, interactions_from, load_preset, materials_from
 
 PACK_DT = 7.8e-6
 PACK_SIDE = 0.04
@@ -72,8 +72,14 @@ def quarter_pack(pack: dict) -> dict:
     return {"positions": x[keep], "radii": r[keep], "side_x": half, "side_y": half}
 
 
+#: contact radius scale of the bonded pack: 1.05 bonds every touching pair (and pairs
+#: with gaps under 5 % of the radii)
+BONDED_CONTACT_SCALE = 1.05
+
+
 def pack_simulation(positions, radii, side_x=PACK_SIDE, side_y=PACK_SIDE, walls="planes",
-                    mesh_edge=None, skin=None, threads=None, rolling_model=None) -> Simulation:
+                    mesh_edge=None, skin=None, threads=None, rolling_model=None,
+                    bonded=False) -> Simulation:
     pre = load_preset("broccoli")
     inter = interactions_from(pre)
     if rolling_model:
@@ -81,7 +87,14 @@ def pack_simulation(positions, radii, side_x=PACK_SIDE, side_y=PACK_SIDE, walls=
     top = float((positions[:, 2] + radii).max()) + 0.02
     sim = Simulation(materials_from(pre), inter, dt=PACK_DT, skin=skin, threads=threads,
                      domain=((-0.005, -0.005, -0.005), (side_x + 0.005, side_y + 0.005, top)))
-    sim.add_particles(positions, radii, material="substrate")
+    if bonded:  # every touching pair bonded with the broccoli substrate's bond parameters
+        sim.add_particles(positions, radii, material="substrate",
+                          contact_radii=np.asarray(radii) * BONDED_CONTACT_SCALE)
+        sim.set_bond_spec(("substrate", "substrate"),
+                          bond_specs_from(pre)[("substrate", "substrate")])
+        sim.create_bonds()
+    else:
+        sim.add_particles(positions, radii, material="substrate")
     if walls == "planes":
         sim.add_plane([0, 0, 0], [0, 0, 1], material="steel", name="floor")
         sim.add_plane([0, 0, 0], [1, 0, 0], material="steel", name="x_lo")
@@ -104,7 +117,7 @@ def _rss_bytes() -> int:
 
 def time_case(positions, radii, *, steps=5000, warmup=500, repeats=3, threads=None,
               side_x=PACK_SIDE, side_y=PACK_SIDE, walls="planes", mesh_edge=None,
-              skin=None, rolling_model=None) -> dict:
+              skin=None, rolling_model=None, bonded=False) -> dict:
     """Median throughput of ``repeats`` fresh runs of ``steps`` steps (after ``warmup``)."""
     runs = []
     mem = None
@@ -114,7 +127,7 @@ def time_case(positions, radii, *, steps=5000, warmup=500, repeats=3, threads=No
             rss0 = _rss_bytes()
             tracemalloc.start()
         sim = pack_simulation(positions, radii, side_x, side_y, walls, mesh_edge, skin, threads,
-                              rolling_model)
+                              rolling_model, bonded)
         sim.run(steps=warmup, progress=False)
         r0 = sim.rebuild_count
         t0 = time.perf_counter()
@@ -130,14 +143,14 @@ def time_case(positions, radii, *, steps=5000, warmup=500, repeats=3, threads=No
         contacts = len(sim.contact_pairs()["overlap"])
         runs.append({"seconds": el, "particle_steps_per_s": len(radii) * steps / el,
                      "rebuilds": sim.rebuild_count - r0, "pairs_listed": sim.n_pairs_listed,
-                     "contacts": contacts})
+                     "contacts": contacts, "bonds": int(sim.bonds.n_intact())})
     med = statistics.median(r["particle_steps_per_s"] for r in runs)
     return {"particles": int(len(radii)), "steps": steps, "dt_s": PACK_DT,
             "threads": threads or numba.get_num_threads(), "walls": walls,
             "particle_steps_per_s_median": med,
             "particle_steps_per_s_runs": [r["particle_steps_per_s"] for r in runs],
             "rebuilds": runs[-1]["rebuilds"], "pairs_listed": runs[-1]["pairs_listed"],
-            "contacts": runs[-1]["contacts"], "memory": mem}
+            "contacts": runs[-1]["contacts"], "bonds": runs[-1]["bonds"], "memory": mem}
 
 
 _COMPILE_SNIPPET = """

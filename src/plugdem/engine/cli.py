@@ -93,6 +93,8 @@ def bench(
     threads: int = typer.Option(None, min=1, help="numba threads (default: all cores)"),
     walls: str = typer.Option("planes", help="planes | mesh | both (mesh: a 10k-triangle box)"),
     scaling: bool = typer.Option(False, help="also run 1/4, 1× and 4× the pack (tiled)"),
+    bonded: bool = typer.Option(False, help="also time the pack with every touching pair "
+                                "bonded (broccoli substrate bonds), beside the unbonded one"),
     compile_: bool = typer.Option(False, "--compile", help="also time a cold-cache compile"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON object"),
 ) -> None:
@@ -116,6 +118,17 @@ def bench(
     for kind in kinds:
         out[kind] = B.time_case(pack["positions"], pack["radii"], steps=steps, repeats=repeats,
                                 threads=threads, walls=kind, mesh_edge=B.MESH_EDGE)
+    if bonded:
+        if "planes" not in out:
+            out["planes"] = B.time_case(pack["positions"], pack["radii"], steps=steps,
+                                        repeats=repeats, threads=threads, walls="planes")
+            kinds.insert(0, "planes")
+        out["bonded"] = B.time_case(pack["positions"], pack["radii"], steps=steps,
+                                    repeats=repeats, threads=threads, walls="planes",
+                                    bonded=True)
+        kinds.append("bonded")
+        out["bonded_throughput_ratio"] = (out["bonded"]["particle_steps_per_s_median"]
+                                          / out["planes"]["particle_steps_per_s_median"])
     if "planes" in out and "mesh" in out:
         out["mesh_cost_ratio"] = (out["planes"]["particle_steps_per_s_median"]
                                   / out["mesh"]["particle_steps_per_s_median"])
@@ -131,19 +144,22 @@ def bench(
     rows = []
     for kind in kinds:
         r = out[kind]
-        rows += [(f"[{kind}] particles, steps", f"{r['particles']}, {r['steps']}"),
-                 (f"[{kind}] throughput (median of {repeats})",
+        rows += [(f"{kind}: particles, steps", f"{r['particles']}, {r['steps']}"),
+                 (f"{kind}: throughput (median of {repeats})",
                   f"{r['particle_steps_per_s_median'] / 1e6:.2f} M particle-steps/s"),
-                 (f"[{kind}] runs", ", ".join(f"{v / 1e6:.2f}" for v in
+                 (f"{kind}: runs", ", ".join(f"{v / 1e6:.2f}" for v in
                                               r["particle_steps_per_s_runs"])),
-                 (f"[{kind}] contacts / pairs listed", f"{r['contacts']} / {r['pairs_listed']}"),
-                 (f"[{kind}] rebuilds in timed steps", f"{r['rebuilds']}"),
-                 (f"[{kind}] threads", f"{r['threads']}"),
-                 (f"[{kind}] memory (traced peak / RSS growth)",
+                 (f"{kind}: contacts / pairs listed", f"{r['contacts']} / {r['pairs_listed']}"),
+                 (f"{kind}: intact bonds", f"{r['bonds']}"),
+                 (f"{kind}: rebuilds in timed steps", f"{r['rebuilds']}"),
+                 (f"{kind}: threads", f"{r['threads']}"),
+                 (f"{kind}: memory (traced peak / RSS growth)",
                   f"{r['memory']['traced_peak_bytes_per_particle']:.0f} / "
                   f"{r['memory']['rss_growth_bytes_per_particle']:.0f} B per particle")]
     if "mesh_cost_ratio" in out:
         rows.append(("mesh / planes cost per step", f"{out['mesh_cost_ratio']:.3f}"))
+    if "bonded_throughput_ratio" in out:
+        rows.append(("bonded / unbonded throughput", f"{out['bonded_throughput_ratio']:.3f}"))
     for r in out.get("scaling", []):
         rows.append((f"scaling {r['label']} ({r['particles']} particles)",
                      f"{r['particle_steps_per_s_median'] / 1e6:.2f} M particle-steps/s"))
