@@ -27,10 +27,21 @@ platen, N) sampled every ``sample_every_m`` of platen travel; the displacement
 slope and stages come from a polynomial fit of F(δ) for δ ≥ 0
 (:mod:`plugdem.experiments.yield_point`; degree, method and fractions are settings).
 
-Quasi-static loading: platen speeds of 10–50 mm/s are far below the substrate's wave
-speed (√(G/ρ) ≈ 43 m/s) and the inertial force of the specimen (mass × platen
-acceleration) is zero once the platen moves; ``docs/experiments/compression.md``
-reports the measured effect of halving the speed.
+Loading rate: platen speeds of 10–100 mm/s are far below the substrate's wave speed
+(√(G/ρ) ≈ 43 m/s), and the loading stage is quasi-static at them, but the failure is
+not: the bonds break dynamically (no damping in the test), so the peak and the yield
+force rise with the speed. Measured on the quick composite (seed 0): 0.1 → 0.05 m/s
+changes the force at 1 mm and 3 mm by −1 % and −2 %, the yield force by −11 % (15.9 →
+14.2 N) and the peak by −10 % (16.6 → 14.9 N).
+
+Quick configuration and its cost: the time step is set by the root's light spheres
+(2.5 µs for the quick composite, ρ = 162 kg/m³, and its stiff root–root bonds), so a run
+costs (initial gap + travel) / speed + relaxation in steps. The quick platen moves at
+0.1 m/s over 6 mm (the quick composite yields at ≈ 5 mm): 29,600 steps of 922 spheres,
+≈ 20 s on one thread of the (loaded) 2-core development machine; 0.05 m/s over 8 mm took
+83,000 steps, 128 s under a heavier load. The standard run (≈ 16,000 spheres, Δt ≈
+1.3 µs, 0.85 s at 10 mm/s) is ≈ 650,000 steps: hours on that machine
+(``docs/experiments/compression.md``).
 """
 
 from __future__ import annotations
@@ -48,9 +59,10 @@ from plugdem.presets import apply_params, load_preset, simulation_from
 
 SUPPORTS = ("inclined", "upright")
 
-#: quick: the quick composite (particles × 2.5), a fast platen; standard: the full-size
-#: composite (≈ 20k particles) and a slower platen
-QUICK = dict(platen_speed_m_s=0.05, max_displacement_m=8e-3, relax_time_s=0.02)
+#: quick: the quick composite (particles × 2.5), a fast platen, 6 mm of travel (past the
+#: quick composite's yield at ≈ 5 mm); standard: the full-size composite (≈ 20k
+#: particles), a slower platen and 8 mm (see the module docstring for the costs)
+QUICK = dict(platen_speed_m_s=0.1, max_displacement_m=6e-3, relax_time_s=0.01)
 STANDARD = dict(platen_speed_m_s=0.01, max_displacement_m=8e-3, relax_time_s=0.05)
 
 #: the study's Table 16 path (root–substrate static friction, bond stiffness, critical
@@ -63,6 +75,16 @@ TABLE16_PARAMETERS = {
     "critical_stress_pa": ["bonds.root-substrate.critical_normal_stress",
                            "bonds.root-substrate.critical_shear_stress"],
 }
+
+
+def expand_parameters(params: dict[str, float]) -> dict[str, float]:
+    """``{"bonding_stiffness_n_per_m3": 8e6, "interactions.root-steel.restitution": 0.4}``
+    → dotted paths only (Table 16 names expanded, see :data:`TABLE16_PARAMETERS`)."""
+    out: dict[str, float] = {}
+    for k, v in params.items():
+        for path in TABLE16_PARAMETERS.get(k, [k]):
+            out[path] = v
+    return out
 
 
 def _positive(name: str, value, allowed: str = "> 0") -> float:
@@ -92,9 +114,10 @@ class Compression(Experiment):
 
     Settings (SI units; ``None`` → the quick or standard value):
         support: ``"inclined"`` (default) or ``"upright"``.
-        platen_speed_m_s: top platen speed (quick 0.05, standard 0.01 m/s).
-        max_displacement_m: platen travel beyond the specimen's top (8 mm).
-        relax_time_s: relaxation on the support before loading (quick 0.02, std 0.05 s).
+        platen_speed_m_s: top platen speed (quick 0.1, standard 0.01 m/s).
+        max_displacement_m: platen travel beyond the specimen's top (quick 6 mm,
+            standard 8 mm).
+        relax_time_s: relaxation on the support before loading (quick 0.01, std 0.05 s).
         initial_gap_m: platen start above the highest sphere (0.5 mm).
         platform_inclination_deg: the inclined support's angle (None: 2α of the cell).
         sample_every_m: platen travel between force samples (5 µm).
@@ -105,7 +128,12 @@ class Compression(Experiment):
         (:func:`plugdem.experiments.yield_point.find_yield`).
         plug_options: extra settings of the composite (``quick_scale``, ``root_mode``,
             ``root_sphere_diameter``, …; :func:`plugdem.build.composite.plug_settings`).
-        threads: numba threads (None: all).
+        threads: numba threads (None: the engine's choice); not a setting of the test
+            (results do not depend on it).
+
+    ``params`` are dotted preset paths, or the study's Table 16 names
+    (:data:`TABLE16_PARAMETERS`: ``static_friction``, ``bonding_stiffness_n_per_m3``,
+    ``critical_stress_pa``, each setting the root–substrate values it lists).
     """
 
     responses = {"yield_force_n": "N", "yield_displacement_mm": "mm",
@@ -175,7 +203,11 @@ class Compression(Experiment):
         if "quick" in self.plug_options or "remove_cell" in self.plug_options:
             raise ValueError("compression: plug_options may not set 'quick' or 'remove_cell' "
                              "(use the experiment's quick flag)")
-        self.threads = threads
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
+                                    or threads < 1):
+            raise ValueError(f"compression: threads must be a positive integer or None, "
+                             f"got {threads!r}")
+        self._threads = threads
 
     # ------------------------------------------------------------------ set-up
     def _preset(self) -> dict:
@@ -202,7 +234,7 @@ class Compression(Experiment):
 
     def _build(self, pre: dict, seed: int):
         base, binfo = plug(self._preset(), quick=self.quick, seed=seed,
-                           progress=self.progress, **self.plug_options)
+                           progress=self.progress, threads=self._threads, **self.plug_options)
         spec = PlugSpecimen.from_simulation(base)
         placed, (p_sup, n_sup), incl_deg = self._placed(spec, pre["cell"])
         x, r = placed.positions, placed.radii
@@ -212,7 +244,7 @@ class Compression(Experiment):
         lo = x.min(axis=0) - 0.03
         hi = x.max(axis=0) + 0.03
         lo[2] = min(lo[2], float(x[:, 2].min()) - 0.04)
-        sim = simulation_from(pre, domain=(lo, hi), on_escape="remove", threads=self.threads,
+        sim = simulation_from(pre, domain=(lo, hi), on_escape="remove", threads=self._threads,
                               wall_record_every=0)
         ids = placed.add_to(sim)
         span = float(np.max(hi - lo)) + 0.02
@@ -226,7 +258,7 @@ class Compression(Experiment):
 
     # ------------------------------------------------------------------ the test
     def _run(self, params, seed):
-        pre = apply_params(self._preset(), params)
+        pre = apply_params(self._preset(), expand_parameters(params))
         sim, ids, binfo, incl_deg = self._build(pre, seed)
         mass = float(np.sum(sim.particles.masses))
         # relax on the support
@@ -272,7 +304,8 @@ class Compression(Experiment):
         curves = {"displacement_mm": disp * 1e3, "force_n": force,
                   "time_s": np.asarray(rec["time"]) - t_load,
                   "bonds_broken": np.asarray(rec["broken"]),
-                  "fit_force_n": yp.fitted_force(disp),
+                  # the fit where it was fitted (δ ≥ 0), NaN before first touch
+                  "fit_force_n": np.where(loaded, yp.fitted_force(disp), np.nan),
                   "break_time_s": np.array([b.time_s - t_load for b in breaks]),
                   "break_mode": np.array([b.mode for b in breaks], dtype=str)}
         files = {}
@@ -291,6 +324,7 @@ class Compression(Experiment):
                 "particles_lost": len(sim.removed_ids), "bonds_initial": bonds0,
                 "bonds_broken": len(breaks), "dt_s": sim.dt, "steps": sim.step_count,
                 "sample_every_steps": every,
+                "parameters_expanded": expand_parameters(params),
                 "peak_force_n": float(force.max()) if force.size else math.nan}
         res = Result(self.name, {
             "yield_force_n": Response(yp.yield_force_n, "N",

@@ -117,7 +117,10 @@ class Drop(Experiment):
         if "quick" in self.plug_options or "remove_cell" in self.plug_options:
             raise ValueError("drop: plug_options may not set 'quick' or 'remove_cell' "
                              "(use the experiment's quick flag)")
-        self.threads = threads
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
+                                    or threads < 1):
+            raise ValueError(f"drop: threads must be a positive integer or None, got {threads!r}")
+        self._threads = threads  # not a setting: results do not depend on it
 
     @property
     def impact_speed_m_s(self) -> float:
@@ -128,7 +131,7 @@ class Drop(Experiment):
         base_pre = load_preset(self.preset) if isinstance(self.preset, str) else self.preset
         pre = apply_params(base_pre, params)
         base, binfo = plug(base_pre, quick=self.quick, seed=seed, progress=self.progress,
-                           **self.plug_options)
+                           threads=self._threads, **self.plug_options)
         spec = PlugSpecimen.from_simulation(base)
         if self.orientation == "inverted":
             spec = spec.transformed(np.diag([1.0, -1.0, -1.0]))  # half turn about x
@@ -138,13 +141,16 @@ class Drop(Experiment):
         half = float(np.max(np.abs(x[:, :2]))) + 0.1
         top = float(x[:, 2].max()) + 0.05
         sim = simulation_from(pre, domain=((-half, -half, -0.02), (half, half, top)),
-                              on_escape="remove", threads=self.threads, wall_record_every=50,
+                              on_escape="remove", threads=self._threads, wall_record_every=50,
                               max_speed=max(100.0, 20 * self.impact_speed_m_s))
         v0 = self.impact_speed_m_s
         spec.add_to(sim, velocity=(0.0, 0.0, -v0))
         sim.add_plane((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), material="steel", name="plate")
 
+        # a snapshot: ``sim.particles`` is a live view (after the run it shows only the
+        # particles still in the domain)
         p = sim.particles
+        ids0 = p.ids
         mats = p.materials
         m = p.masses
         is_sub, is_root = mats == "substrate", mats == "root"
@@ -157,10 +163,10 @@ class Drop(Experiment):
 
         # particles removed (left the domain) are not in the main body
         p1 = sim.particles
-        alive = np.isin(p.ids, p1.ids)
-        idx1_live, _ = _intact_bond_index_pairs(sim)
         ids1 = p1.ids
-        idx1 = np.searchsorted(p.ids, ids1[idx1_live]) if len(idx1_live) else idx1_live
+        alive = np.isin(ids0, ids1)
+        idx1_live, _ = _intact_bond_index_pairs(sim)
+        idx1 = np.searchsorted(ids0, ids1[idx1_live]) if len(idx1_live) else idx1_live
         lab1, main1 = bond_components(len(m), idx1.reshape(-1, 2), m * alive)
         in_main1 = (lab1 == main1) & alive
         sub_main0 = float(m[is_sub & in_main0].sum())
