@@ -1,7 +1,10 @@
 """The lifting-cylinder pile of ~20k substrate spheres in plugdem and in LIGGGHTS 3.8.
 
     .venv/bin/python benchmarks/repose_vs_liggghts.py [--n 20000] [--json OUT.json]
-        [--liggghts-npz benchmarks/results/liggghts_lc_20k.npz] [--skip-liggghts]
+        [--liggghts-npz benchmarks/results/liggghts_lc_20k.npz] [--skip-liggghts] [--np 1]
+
+plugdem uses all numba threads; NUMBA_NUM_THREADS=1 in the environment runs it on one
+core, as LIGGGHTS with --np 1.
 
 Same geometry (tube radius 15 mm on a steel floor, lifted at 0.05 m/s), same substrate
 parameters (the study's calibrated e/μs/μr), same measurement
@@ -35,6 +38,8 @@ def main() -> int:
     ap.add_argument("--liggghts-npz", default=None)
     ap.add_argument("--skip-liggghts", action="store_true")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--np", type=int, default=1, help="LIGGGHTS MPI processes (default 1; "
+                    "on a shared 2-core machine two busy-polling MPI ranks slow it down)")
     args = ap.parse_args()
 
     from plugdem.experiments.pile import measure_repose_angle
@@ -48,7 +53,8 @@ def main() -> int:
             t0 = time.perf_counter()
             subprocess.run([sys.executable, str(HERE / "liggghts" /
                                                 "run_liggghts_lifting_cylinder.py"),
-                            "--out", npz, "--n", str(args.n)], check=True)
+                            "--out", npz, "--n", str(args.n), "--np", str(args.np)],
+                           check=True)
             out["liggghts_wall_s"] = time.perf_counter() - t0
         with np.load(npz) as z:
             a = measure_repose_angle(z["positions"], z["radii"], center_xy=(0.0, 0.0))
