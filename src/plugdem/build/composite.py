@@ -26,9 +26,10 @@ the root (with its bonds), the settled substrate (positions, radii and contact r
 at rest), the bonds, the cell or the floor.
 
 **Settling time.** The kinetic-energy criterion (``settle_ke_ratio`` 1e-4) is not
-reached in practice: a few small spheres keep rattling (KE / Σ m g d̄ levels off at
-5e-4–2e-3), so every build settles for ``settle_max_time_s`` (+ a quarter of it after
-the strike-off), and that time sets the cost. Cundall local damping also brakes the fall
+reached in practice: a few small spheres keep rattling (KE / Σ m g d̄ was still 5e-4 to
+1e-3 in the quick bed after 0.4–0.5 s), so every build settles for
+``settle_max_time_s`` (+ a quarter of it after the strike-off), and that time sets the
+cost. Cundall local damping also brakes the fall
 (a free sphere falls at (1 − α) g), so a strongly damped bed deposits *slowly*: with
 α = 0.7 the quick bed's mean substrate height was 33.6 mm at 0.1 s and reached 31.8 mm
 only at 0.4 s; with α = 0.3 it was 31.8 mm at 0.1 s and 31.4 mm at 0.2 s. Hence the
@@ -39,8 +40,8 @@ average of 5–6 (other simulations running), standard composite (seed 0):
 preparation                        wall time  substrate spheres      solid fraction
                                               after the strike-off   in the cell
 =================================  =========  =====================  ================
-α = 0.7, 0.4 s (+ 0.1 s)           809 s      15,293                 0.460
-α = 0.3, 0.2 s (+ 0.05 s; default) 468 s      15,806                 0.473
+α = 0.7, 0.4 s (+ 0.1 s)           807 s      15,293                 0.460
+α = 0.3, 0.2 s (+ 0.05 s; default) 464 s      15,806                 0.473
 =================================  =========  =====================  ================
 
 The shorter, less damped preparation gives a slightly *denser* fill in 58 % of the time.

@@ -39,9 +39,9 @@ Quick configuration and its cost: the time step is set by the root's light spher
 costs (initial gap + travel) / speed + relaxation in steps. The quick platen moves at
 0.1 m/s over 6 mm (the quick composite yields at ≈ 5 mm): 29,600 steps of 922 spheres,
 ≈ 20 s on one thread of the (loaded) 2-core development machine; 0.05 m/s over 8 mm took
-83,000 steps, 128 s under a heavier load. The standard run (≈ 16,000 spheres, Δt ≈
-1.3 µs, 0.85 s at 10 mm/s) is ≈ 650,000 steps: hours on that machine
-(``docs/experiments/compression.md``).
+83,000 steps, 128 s under a heavier load. The standard run (16,091 spheres, Δt =
+0.90 µs set by the root–root bonds, 0.05 s + 0.85 s at 10 mm/s) is ≈ 1,000,000 steps,
+≈ 1.6 × 10¹⁰ sphere-steps: hours on that machine (``docs/experiments/compression.md``).
 """
 
 from __future__ import annotations

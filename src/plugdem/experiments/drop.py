@@ -8,7 +8,10 @@ particle moving down at the impact speed :math:`v_0 = \sqrt{2 g h}` of a free fa
 from ``drop_height_m`` (h). Starting just above the plate with :math:`v_0` is
 equivalent to the free fall from h (air drag neglected; the plug is a rigid body until
 it touches) and saves the simulated fall time :math:`\sqrt{2h/g}` (0.25 s for 0.3 m).
-The run lasts ``duration_s`` after the start (impact, rebound, coming to rest).
+The run lasts ``duration_s`` after the start: the first impact and the rebound. (From
+0.3 m the quick plug leaves the plate again about 10 ms after touching it, with ≈ 8 % of
+its impact energy; the second, gentler impact ≈ 0.15 s later is not in the default
+durations: set ``duration_s`` ≈ 0.2 to include it.)
 
 Measurements, on the bond graph after the run (the particles are nodes, the intact
 bonds edges; :func:`scipy.sparse.csgraph.connected_components`):
@@ -271,6 +274,9 @@ def _plot(curves, n0, path, h) -> str:
                  lw=0.8, label="plate force")
     ax2.set_ylabel("plate force (N)")
     ax.set_title(f"drop from {h:g} m")
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="center right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path)
