@@ -133,8 +133,9 @@ def test_tables_and_text(campaign):
 
 def test_browser_shows_every_figure(campaign, tmp_path):
     """Headless Chromium (/usr/bin/chromium here) loads the page: every <img> decodes and
-    is laid out at a visible size, and in a screenshot of the top of the page each
-    figure's box holds a painted chart (varied, coloured pixels), not a blank frame."""
+    is laid out at a visible size; in a screenshot of the top of the page, and in one of
+    a contact sheet of all figures, each figure's box holds a painted chart (varied,
+    inked pixels), not a blank frame."""
     if _browser.chromium() is None:
         pytest.skip("chromium is not installed (apt-get install -y chromium): the headless "
                     "render check is skipped")
@@ -159,12 +160,22 @@ def test_browser_shows_every_figure(campaign, tmp_path):
     inside = [i for i in status["images"] if i["y"] + i["h"] <= img.shape[0] - 2]
     assert len(inside) >= 2, "no figure in the first screen: the layout changed"
     for i in inside:
-        y0, y1 = int(i["y"]) + 3, int(i["y"] + i["h"]) - 3
-        x0, x1 = int(i["x"]) + 3, int(i["x"] + i["w"]) - 3
-        crop = img[y0:y1, x0:x1]
-        assert crop.std() > 0.05, i
-        chroma = crop.max(axis=2) - crop.min(axis=2)
-        assert (chroma > 0.3).mean() > 0.003, i  # the chart's coloured marks were painted
+        spread, ink = _browser.painted(img, i)
+        assert spread > 0.05 and ink > 0.01, i
+
+    # every figure, as Chromium paints it: the page with all but the figures hidden and
+    # the figures side by side, one screenshot
+    sheet = _browser.image_status(html, tmp_path / "profile3", sheet=True)
+    assert sheet["shown"] == sheet["total"] == len(doc["figures"]), sheet["failed"]
+    img = imread(_browser.sheet_screenshot(html, tmp_path / "sheet.png",
+                                           tmp_path / "profile4"))[..., :3]
+    assert max(i["y"] + i["h"] for i in sheet["images"]) <= img.shape[0] - 2
+    blank = []
+    for i in sheet["images"]:
+        spread, ink = _browser.painted(img, i)
+        if not (spread > 0.05 and ink > 0.01):
+            blank.append((i["src"], round(spread, 3), round(ink, 4)))
+    assert not blank, blank
 
 
 def test_embedded_page_is_one_file(campaign, tmp_path):

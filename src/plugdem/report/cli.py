@@ -40,9 +40,9 @@ def report(
         typer.echo(json.dumps(res.to_dict(), indent=2))
         return
     not_run = [s.title for s in res.sections if s.status not in ("done",)]
-    typer.echo(f"report written to {res.html} ({len(res.figures)} figures in "
-               f"{res.figures_dir}{', embedded' if embed else ''}; {len(res.sections)} "
-               f"sections)")
+    where = (f"embedded, copies in {res.figures_dir}" if embed else f"in {res.figures_dir}")
+    typer.echo(f"report written to {res.html} ({len(res.figures)} figures {where}; "
+               f"{len(res.sections)} sections)")
     if not_run:
         typer.echo(f"{len(not_run)} section(s) of stages not run or not finished: "
                    + "; ".join(not_run))
