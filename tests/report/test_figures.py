@@ -308,3 +308,18 @@ def test_a_real_experiment_block_draws_its_figures(tmp_path):
     for f in b.figures:
         assert (b.out_html.parent / f.file).stat().st_size > 5000
     assert "not drawn" not in "\n".join(b.parts)
+
+
+def test_a_quantity_measured_only_by_a_check_run_is_reported_and_drawn(tmp_path):
+    shear = BlockInfo("shear", "direct_shear", None, [StageInfo("check", "check", None, {
+        "status": "done", "result": {"responses": {"friction_angle_deg": {
+            "n": 1, "mean": 17.96}}}})])
+    rows = {r["quantity"].key: r for r in study.match(SimpleNamespace(blocks=[shear]))}
+    assert rows["phi"]["status"] == "measured"
+    assert rows["phi"]["where"] == "shear/check (check run)"
+    assert rows["cohesion"]["status"] == "not run"
+    fig = study.errors_figure(list(rows.values()))
+    labels = _legend_labels(fig)
+    assert "plugdem (a check run)" in labels and "study's simulated value" in labels
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert "-24.8 %" in texts and texts.count("plugdem: not run") == 6

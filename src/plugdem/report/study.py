@@ -7,8 +7,9 @@ experiment only (``peak_force_n``, …) match only in a block of that experiment
 campaign's value is the block's verification (its last ``verify`` stage, or the
 verification of an adopted ``bayes`` stage); a ``bayes`` stage's verification at its
 posterior mode is listed beside it. The study's validation run of the composite
-(4.45 N) is matched to a ``check`` stage that measures the yield force. A quantity no
-block measures is reported "not run".
+(4.45 N) is matched to a ``check`` stage that measures the yield force. A quantity that
+no block calibrates but a ``check`` stage measured is reported from that run
+("measured"); one no block measures is reported "not run".
 """
 
 from __future__ import annotations
@@ -125,8 +126,29 @@ def match(data) -> list[dict[str, Any]]:
                                  else "no verification stage")
             row["bayes"], row["bayes_where"] = _bayes(block, hit)
             break
+        if row["block"] is None and not q.check:  # measured by a check run only
+            hit_row = _check_hit(data, q)
+            if hit_row is not None:
+                row.update(hit_row)
         rows.append(row)
     return rows
+
+
+def _check_hit(data, q: StudyQuantity) -> dict[str, Any] | None:
+    """The first check stage that measured one of ``q``'s responses (a block that does
+    not calibrate the quantity but ran its test once)."""
+    for block in data.blocks:
+        names = _names(q, block.experiment)
+        for st in block.stages:
+            r = st.result
+            if st.type != "check" or not r:
+                continue
+            hit = next((n for n in (r.get("responses") or {}) if n.lower() in names), None)
+            if hit:
+                return {"status": "measured", "block": block.label, "response": hit,
+                        "measured": r["responses"][hit],
+                        "where": f"{block.label}/{st.label} (check run)"}
+    return None
 
 
 def error_vs_study(q: StudyQuantity, mean: float | None) -> float | None:
@@ -168,20 +190,27 @@ def errors_figure(rows: list[dict[str, Any]], tolerance_percent: float = 7.0):
             e = error_vs_study(q, mean)
             if e is not None:
                 errs.append(e)
-                ax.plot([e], [y - 0.15], "o", color=S.SIM, ms=8,
-                        label="plugdem (verified)" if "o" not in _seen(ax) else None)
+                check = r["status"] == "measured"
+                label = "plugdem (a check run)" if check else "plugdem (verified)"
+                ax.plot([e], [y - 0.15], "o", color=S.SIM, ms=8, mfc="white" if check else S.SIM,
+                        mew=1.6, label=label if label not in _labels(ax) else None)
+                ax.annotate(f"{e:+.1f} %", (e, y - 0.15), xytext=(7, -3),
+                            textcoords="offset points", fontsize=7.5, color=S.SIM)
             bmean = (r.get("bayes") or {}).get("mean")
             eb = error_vs_study(q, bmean)
             if eb is not None:
                 errs.append(eb)
                 ax.plot([eb], [y - 0.15], "^", color=S.SECOND, ms=8,
                         label="plugdem (posterior mode)" if "^" not in _seen(ax) else None)
+                if e is None:
+                    ax.annotate(f"{eb:+.1f} %", (eb, y - 0.15), xytext=(7, -3),
+                                textcoords="offset points", fontsize=7.5, color=S.SECOND)
             if e is None and eb is None:
                 ax.annotate(f"plugdem: {r['status']}", (1.0, y), xycoords=("axes fraction",
                                                                            "data"),
                             xytext=(-4, 0), textcoords="offset points", ha="right",
                             va="center", fontsize=8, color=S.MUTED)
-        span = max(tolerance_percent * 1.6, max(abs(v) for v in errs) * 1.15)
+        span = max(tolerance_percent * 1.6, max(abs(v) for v in errs) * 1.2)
         ax.set_xlim(-span, span)
         ax.set_ylim(-0.7, n - 0.3)
         ax.set_yticks(np.arange(n)[::-1], labels, fontsize=8.5)
@@ -190,6 +219,10 @@ def errors_figure(rows: list[dict[str, Any]], tolerance_percent: float = 7.0):
         fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=4,
                    fontsize=8)
     return fig
+
+
+def _labels(ax) -> set[str]:
+    return {str(ln.get_label()) for ln in ax.lines}
 
 
 def _seen(ax) -> set[str]:
