@@ -124,3 +124,19 @@ def test_bad_curves():
     d, f = _bilinear()
     f[::2] = np.nan  # non-finite points are dropped, the rest still answers
     assert find_yield(d, f).found
+
+
+def test_rehardening_after_the_peak_is_not_the_elastic_stage():
+    """The composite's curves rise, peak, drop and harden again under compaction (see
+    docs/experiments/compression.md); the steeper re-hardening at the end must not be
+    taken as the elastic slope: the yield lies before the first peak."""
+    d = np.linspace(0.0, 9e-3, 1801)
+    u = d / 1e-3
+    # linear at 4 N/mm up to ~5 mm, a peak near 6.5 mm, a dip, then steep hardening
+    f = 4.0 * u - 4.0 * 0.5 * np.logaddexp(0.0, (u - 5.5) / 0.5) * 2.0
+    f = f + np.where(u > 7.5, 6.0 * (u - 7.5) ** 2, 0.0)
+    yp = find_yield(d, f, degree=8)
+    assert yp.found
+    assert yp.elastic_slope_at_m < 6.5e-3
+    assert yp.elastic_slope_n_per_m == pytest.approx(4000.0, rel=0.1)
+    assert 4.5e-3 < yp.yield_displacement_m < 6.5e-3

@@ -8,9 +8,10 @@ the force–displacement curve" without saying more. plugdem states the method:
    scaled domain for conditioning). The slope :math:`k(\delta) = \hat F'(\delta)` and
    curvature :math:`\hat F''(\delta)` come from the fit, evaluated on 2001 points.
 2. **Elastic slope.** :math:`k_e = \max k(\delta)` over the inner 90 % of the range
-   (the ends of a polynomial fit swing), at :math:`\delta_e`: the slope of the linear
-   elastic stage, which in a curve with an initial (toe) stage and a yield is the
-   steepest part.
+   (the ends of a polynomial fit swing) and before the fit's first maximum (where
+   :math:`k` first falls to 0: a compaction re-hardening after a yield drop is not the
+   elastic stage), at :math:`\delta_e`: the slope of the linear elastic stage, which in a
+   curve with an initial (toe) stage and a yield is the steepest part before the peak.
 3. **Yield** (``method``):
 
    * ``"slope_fraction"`` (default): the first :math:`\delta_y > \delta_e` at which the
@@ -128,7 +129,17 @@ def find_yield(displacement_m, force_n, *, degree: int = 6, method: str = "slope
     k = fit.deriv(1)(g)
     c = fit.deriv(2)(g)
     inner = (g >= d[0] + 0.05 * np.ptp(d)) & (g <= d[-1] - 0.05 * np.ptp(d))
-    ie = int(np.flatnonzero(inner)[np.argmax(k[inner])])
+    # the elastic stage comes before the fit's first maximum: a compaction re-hardening
+    # after a yield drop (or the swing of the fit's end) is not the elastic slope
+    rising = inner & (k > 0)
+    first = int(np.argmax(rising)) if rising.any() else 0
+    falls = np.flatnonzero(inner[first:] & (k[first:] <= 0))
+    window = inner.copy()
+    if falls.size:
+        window[first + int(falls[0]):] = False
+    if not window.any():
+        window = inner
+    ie = int(np.flatnonzero(window)[np.argmax(k[window])])
     k_e = float(k[ie])
     # linear stage starts where the slope first reaches linear_fraction × k_e
     below = np.flatnonzero(k[: ie + 1] < linear_fraction * k_e)
