@@ -16,6 +16,10 @@ Method (the same for any particle set, plugdem's or another code's):
    of pairwise slopes, so one large sphere on the flank does not tilt it) gives the
    sector's angle atan(−b); the result is the mean over sectors with at least
    ``min_points`` flank points, with the standard deviation over sectors.
+6. A spread with no flank to fit — its apex no higher than ``flat_layers`` (2) mean
+   particle diameters, as a frictionless material leaves — is a *flat* pile: its angle is
+   atan(H / R₉₀), R₉₀ the radius holding 90 % of the particles (≈ 0 for a monolayer),
+   with ``flat = True`` and no sector angles. Anything else without a flank is an error.
 """
 
 from __future__ import annotations
@@ -34,16 +38,18 @@ class PileAngle:
     height_m: float
     center_xy: tuple[float, float]
     profiles: list[dict] = field(default_factory=list)  # per sector: r, z, flank mask, fit
+    flat: bool = False        # no flank: the angle is atan(H / R90) (module doc, step 6)
 
     def as_dict(self) -> dict:
         return {"angle_deg": self.angle_deg, "std_deg": self.std_deg,
                 "sector_angles_deg": self.sector_angles_deg, "height_m": self.height_m,
-                "center_xy": list(self.center_xy)}
+                "center_xy": list(self.center_xy), "flat": self.flat}
 
 
 def measure_repose_angle(positions, radii, *, floor_z: float = 0.0, center_xy=None,
                          n_sectors: int = 8, bin_width: float | None = None,
-                         flank=(0.2, 0.8), min_points: int = 3) -> PileAngle:
+                         flank=(0.2, 0.8), min_points: int = 3,
+                         flat_layers: float = 2.0) -> PileAngle:
     """Angle of repose (deg) of a pile from its surface profile (see the module doc)."""
     x = np.asarray(positions, dtype=float)
     r = np.asarray(radii, dtype=float)
@@ -109,6 +115,12 @@ def measure_repose_angle(positions, radii, *, floor_z: float = 0.0, center_xy=No
         profiles.append({"r": rc, "z": prof, "flank": mask, "fit": fit,
                          "theta_deg": (s + 0.5) * 360.0 / n_sectors})
     if not angles:
+        if height <= flat_layers * 2 * float(r.mean()):
+            r90 = float(np.quantile(rad, 0.9))
+            return PileAngle(angle_deg=math.degrees(math.atan2(height, r90)), std_deg=0.0,
+                             sector_angles_deg=[], height_m=height,
+                             center_xy=(float(center_xy[0]), float(center_xy[1])),
+                             profiles=profiles, flat=True)
         raise ValueError("no sector has enough flank points to fit a line: is it a pile?")
     return PileAngle(angle_deg=float(np.mean(angles)),
                      std_deg=float(np.std(angles, ddof=1)) if len(angles) > 1 else 0.0,

@@ -222,6 +222,7 @@ class Repose(Experiment):
             info={"prep": info, "rest": rest.as_dict(), "particles_on_tray": int(len(r)),
                   "particles_lost_off_tray": len(sim.removed_ids),
                   "sector_angles_deg": angle.sector_angles_deg,
+                  "flat_pile": angle.flat,
                   "test_time_s": sim.time - t_start, "steps": sim.step_count,
                   "method": self.method})
         res.files.update(files)
