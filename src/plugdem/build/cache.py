@@ -36,7 +36,12 @@ def specimen_key(builder: str, settings: dict, seed: int) -> str:
 def cached(builder: str, settings: dict, seed: int,
            build: Callable[[], tuple[Simulation, dict]], *, use_cache: bool = True
            ) -> tuple[Simulation, dict, bool]:
-    """(simulation, build info, came_from_cache)."""
+    """(simulation, build info, came_from_cache).
+
+    A fresh build is returned as its saved checkpoint reloads it, so that a run from a
+    fresh build and a run from the cache start from the same bits (a live simulation
+    carries its neighbour list and rebuild schedule; a loaded one rebuilds them, and
+    the different summation order would let the two runs drift apart)."""
     key = specimen_key(builder, settings, seed)
     path = cache_root() / f"{builder}-{key}.npz"
     info_path = path.with_suffix(".json")
@@ -51,4 +56,5 @@ def cached(builder: str, settings: dict, seed: int,
         tmp = info_path.with_name(f".{info_path.name}.tmp")
         tmp.write_text(json.dumps(info, default=str))
         os.replace(tmp, info_path)
+        return Simulation.load(path), info, False
     return sim, info, False
