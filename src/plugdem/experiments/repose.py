@@ -10,7 +10,8 @@
   it clears the column; the column collapses into a pile.
 
 Rest: kinetic energy / (Σ m g d̄) < ``rest_ke_ratio`` (checked every 5 ms), or
-``max_rest_time_s``. Angle: :func:`plugdem.experiments.pile.measure_repose_angle`.
+``max_rest_time_s`` (standard 1e-6 / 3 s, quick 1e-5 / 0.5 s).
+Angle: :func:`plugdem.experiments.pile.measure_repose_angle`.
 The tray is a square steel plate of side ``tray_diameter``; spheres that roll off its
 edge leave the domain and are removed (counted in the result). The filled funnel/tube
 is a preparation cached per geometry and seed with the
@@ -48,12 +49,16 @@ STANDARD = {"funnel": dict(n_particles=20000, funnel_top_diameter=0.06,
                            tray_diameter=0.16),
             "lifting_cylinder": dict(n_particles=20000, cylinder_radius=0.015,
                                      lift_speed=0.05, tray_diameter=0.16)}
-# quick: the same mix with every diameter ×1.25 (size_scale), fewer particles, a smaller rig
-QUICK = {"funnel": dict(n_particles=3000, funnel_top_diameter=0.05,
-                        funnel_outlet_diameter=0.016, funnel_height=0.03, drop_height=0.025,
-                        tray_diameter=0.12, size_scale=1.25),
-         "lifting_cylinder": dict(n_particles=3000, cylinder_radius=0.012, lift_speed=0.1,
-                                  tray_diameter=0.12, size_scale=1.25)}
+# quick (seconds to a minute): the same mix with every diameter ×2 (size_scale), about
+# 1/20 of the particles, a smaller rig, a faster lift and a shorter rest (QUICK_REST)
+QUICK = {"funnel": dict(n_particles=1500, funnel_top_diameter=0.04,
+                        funnel_outlet_diameter=0.016, funnel_height=0.025, drop_height=0.02,
+                        tray_diameter=0.12, size_scale=2.0),
+         "lifting_cylinder": dict(n_particles=800, cylinder_radius=0.010, lift_speed=0.2,
+                                  tray_diameter=0.12, size_scale=2.0)}
+#: the rest criterion (kinetic energy ratio, longest rest in simulated s)
+STANDARD_REST = dict(rest_ke_ratio=1e-6, max_rest_time_s=3.0)
+QUICK_REST = dict(rest_ke_ratio=1e-5, max_rest_time_s=0.5)
 
 
 def _scaled(psd, scale: float):
@@ -76,8 +81,8 @@ class Repose(Experiment):
                  lift_speed: float | None = None, funnel_top_diameter: float | None = None,
                  funnel_outlet_diameter: float | None = None, funnel_height: float | None = None,
                  drop_height: float | None = None, tray_diameter: float | None = None,
-                 size_scale: float | None = None, rest_ke_ratio: float = 1e-6,
-                 max_rest_time_s: float = 3.0,
+                 size_scale: float | None = None, rest_ke_ratio: float | None = None,
+                 max_rest_time_s: float | None = None,
                  n_sectors: int = 8, flank=(0.2, 0.8), **kw):
         super().__init__(**kw)
         if method not in STANDARD:
@@ -101,6 +106,10 @@ class Repose(Experiment):
         base.setdefault("size_scale", 1.0)
         self.geometry = base
         self.rolling_model = rolling_model
+        rest = QUICK_REST if self.quick else STANDARD_REST
+        rest_ke_ratio = rest["rest_ke_ratio"] if rest_ke_ratio is None else rest_ke_ratio
+        max_rest_time_s = (rest["max_rest_time_s"] if max_rest_time_s is None
+                           else max_rest_time_s)
         if not rest_ke_ratio > 0 or not max_rest_time_s > 0:
             raise ValueError("repose: rest_ke_ratio and max_rest_time_s must be > 0")
         self.rest_ke_ratio = float(rest_ke_ratio)
