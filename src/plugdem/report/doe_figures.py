@@ -186,7 +186,7 @@ def contours(model, *, at_coded: np.ndarray, optimum_coded: np.ndarray | None,
                 ax.set_yscale("log")
             others = [n for m, n in enumerate(model.factor_names_) if m not in (i, j)]
             held = "the optimum" if optimum_coded is not None else "the centre"
-            ax.set_title(f"{model.response_name_} over {fi.name} × {fj.name}"
+            ax.set_title(f"{model.response_name_} over\n{fi.name} × {fj.name}"
                          + (f"\n({', '.join(others)} at {held})" if others else ""),
                          fontsize=9)
         for ax in axes[len(pp):]:
@@ -239,7 +239,7 @@ def surfaces_3d(model, *, at_coded: np.ndarray, optimum_coded: np.ndarray | None
             ax.tick_params(labelsize=7.5)
             ax.view_init(elev=26, azim=-125)
             others = [n for m, n in enumerate(model.factor_names_) if m not in (i, j)]
-            ax.set_title(f"{model.response_name_} over {model.factors_[i].name} × "
+            ax.set_title(f"{model.response_name_} over\n{model.factors_[i].name} × "
                          f"{model.factors_[j].name}" + (f"\n({', '.join(others)} held)"
                                                         if others else ""), fontsize=9)
         handles = [Line2D([], [], color=S.TARGET, lw=2.8, label=f"target contour {target:g}")
