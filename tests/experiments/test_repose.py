@@ -1,7 +1,7 @@
-"""Angle of repose (lifting cylinder, tiny piles): the angle rises with static and rolling
-friction, a frictionless material spreads flat, the result carries its pile and
-settings; bad settings are refused. (The angle measurement itself is tested on
-synthetic cones in tests/experiments/test_pile.py when present, and by its use here.)"""
+"""Angle of repose (lifting cylinder, small piles): the angle rises with static and
+rolling friction, a frictionless material spreads flat, the result carries its pile and
+settings; bad settings are refused; the measurement reads a 30° cone of spheres as 30°
+and a monolayer as a flat pile."""
 
 from __future__ import annotations
 

@@ -38,7 +38,8 @@ def cached(builder: str, settings: dict, seed: int,
            ) -> tuple[Simulation, dict, bool]:
     """(simulation, build info, came_from_cache).
 
-    A fresh build is returned as its saved checkpoint reloads it, so that a run from a
+    A fresh build is returned as its checkpoint reloads it (with ``use_cache=False``
+    through a scratch file that is then deleted), so that a run from a
     fresh build and a run from the cache start from the same bits (a live simulation
     carries its neighbour list and rebuild schedule; a loaded one rebuilds them, and
     the different summation order would let the two runs drift apart)."""
@@ -57,4 +58,10 @@ def cached(builder: str, settings: dict, seed: int,
         tmp.write_text(json.dumps(info, default=str))
         os.replace(tmp, info_path)
         return Simulation.load(path), info, False
-    return sim, info, False
+    # not kept: the same round trip through a scratch checkpoint
+    scratch = cache_root() / f".roundtrip-{os.getpid()}-{id(sim)}.npz"
+    sim.save(scratch)
+    try:
+        return Simulation.load(scratch), info, False
+    finally:
+        scratch.unlink(missing_ok=True)

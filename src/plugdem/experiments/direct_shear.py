@@ -60,7 +60,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from plugdem.build.cache import cache_root, cached
+from plugdem.build.cache import cached
 from plugdem.build.fill import fill
 from plugdem.build.regions import CylinderRegion
 from plugdem.engine.integrate import rayleigh_time
@@ -72,7 +72,6 @@ from plugdem.experiments.slide import (
     _scaled_psd,
     apply_run_parameters,
     bond_by_contact_radius,
-    reloaded,
     run_preset,
 )
 from plugdem.materials import effective_youngs_modulus
@@ -478,7 +477,6 @@ class DirectShear(Experiment):
                                       lambda: self._build(base, pre, seed),
                                       use_cache=self._use_cache)
         build_s = time.perf_counter() - t0
-        sim = reloaded(sim, hit, str(cache_root()))
         sim.threads = self._threads
         self._ring_center0 = sim.walls["upper_ring"].center.copy()
         self._lost = 0

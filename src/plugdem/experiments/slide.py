@@ -61,7 +61,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.spatial import cKDTree
 
-from plugdem.build.cache import cache_root, cached
+from plugdem.build.cache import cached
 from plugdem.build.fill import fill
 from plugdem.build.psd import DiscretePSD
 from plugdem.build.regions import BoxRegion
@@ -159,19 +159,6 @@ def bond_by_contact_radius(sim: Simulation, material: str = SUBSTRATE) -> int:
     pairs = np.sort(np.stack([ids[a[close]], ids[b[close]]], axis=1), axis=1)
     pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
     return sim.add_bonds(pairs) if len(pairs) else 0
-
-
-def reloaded(sim: Simulation, hit: bool, folder: str) -> Simulation:
-    """A freshly built specimen goes through a checkpoint too, so a run from a fresh
-    build and one from the cache start from the same bits."""
-    if hit:
-        return sim
-    path = os.path.join(folder, f"roundtrip-{os.getpid()}-{id(sim)}.npz")
-    sim.save(path)
-    try:
-        return Simulation.load(path)
-    finally:
-        os.remove(path)
 
 
 def find_sliding_onset(time_s, angle_deg, displacement_m, velocity_m_s, *,
@@ -339,7 +326,6 @@ class Slide(Experiment):
                                       lambda: self._build(base, pre, seed),
                                       use_cache=self._use_cache)
         build_s = time.perf_counter() - t0
-        sim = reloaded(sim, hit, str(cache_root()))
         sim.threads = self._threads
         apply_run_parameters(sim, pre)
         n_bonds = bond_by_contact_radius(sim) if c.bonded else 0
