@@ -94,6 +94,38 @@ def test_sliding_and_rolling_across_edges_does_not_jolt():
     np.testing.assert_allclose(fh_m, fh_p, rtol=0, atol=1e-8)
 
 
+def test_moving_mesh_meets_spheres_on_the_step_the_plane_does():
+    """The contact pass skips listed triangles that are provably out of reach (their
+    distance at the last rebuild less the particle's and the wall's travel since); a
+    floor rising into hovering spheres, one of them drifting across edges, must still
+    feel every contact from its first step, exactly as the analytic plane does."""
+    from plugdem.engine.motion import Translate
+
+    shifts = {"face": (-0.005, -0.005), "grid_edge": (0.0, -0.005), "diagonal": (0.0, 0.0),
+              "vertex": (0.0, 0.0)}  # one period (5 mm) apart: no sphere touches another
+    spots = [(x + shifts[k][0], y + shifts[k][1]) for k, (x, y) in SPOTS.items()]
+
+    def setup(sim):
+        sim.gravity = np.zeros(3)
+        pos = [[x, y, R + 1.5e-4] for x, y in spots]
+        vel = [[0.0, 0.0, 0.0]] * (len(spots) - 1) + [[0.5, 0.3, 0.0]]
+        sim.add_particles(pos, R, "sph", velocities=vel)
+        sim.set_motion("floor", Translate((0, 0, 0.2), start=0.0, distance=4e-4))
+
+    plane, mesh = pair_of_sims(setup)
+    for sim in (plane, mesh):
+        sim.run(duration=3e-3)
+    fp = plane.walls["floor"].history["force"][:, 2]
+    fm = mesh.walls["floor"].history["force"][:, 2]
+    first = np.flatnonzero(fp != 0.0)
+    assert first.size and first[0] > 100  # contact came after many steps of approach
+    assert np.flatnonzero(fm != 0.0)[0] == first[0]
+    np.testing.assert_allclose(fm, fp, rtol=0, atol=1e-9 * np.abs(fp).max())
+    np.testing.assert_allclose(mesh.particles.positions, plane.particles.positions,
+                               rtol=0, atol=1e-12)
+    assert mesh.rebuild_count > 1  # the lists were rebuilt while the floor moved
+
+
 @pytest.mark.parametrize("e_in", [0.3, 0.8])
 def test_rebound_on_mesh_vertex_equals_input_restitution(e_in):
     inter = dict(INTER)

@@ -14,15 +14,19 @@ import math
 from numba import njit, prange
 
 from plugdem.engine import contacts as C
-from plugdem.engine.walls import PRIM_TRI, primitive_query
+from plugdem.engine.walls import PRIM_TRI, primitive_query, triangle_beyond
+
+#: wall-slot state of a listed triangle skipped this step: out of reach, nothing stored
+SLOT_CLEAR = 6
 
 
 @njit(cache=True, parallel=True)
 def contact_pass(
     x, v, w, R, m, inv_I, mat, f, t, roll_s,
     row_ptr, nbr, hist, rhist, pf, pt, pr, pact,
-    wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate,
+    wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate, wdist0,
     prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
+    wall_disp, x_ref,
     table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
 ):
     n = x.shape[0]
@@ -159,8 +163,28 @@ def contact_pass(
         q0 = wrow_ptr[i]
         q1 = wrow_ptr[i + 1]
         n_tri = 0
+        disp_i = -1.0  # |x_i − x_ref_i|, computed when first needed
+        far = ri * (1.0 + 1e-9)
         for q in range(q0, q1):
             pidx = wprim[q]
+            # A listed triangle that was not touched last step (nothing stored in its slot)
+            # and is certainly out of reach now is skipped without the closest-point
+            # query: first by its distance at the last rebuild less how far the particle
+            # and the wall have moved since (no triangle data read), then by two cheap
+            # bounds of the triangle itself.
+            if (prim_types[pidx] == PRIM_TRI and sstate[q] != 1 and whist[q, 0] == 0.0
+                    and whist[q, 1] == 0.0 and whist[q, 2] == 0.0
+                    and (not has_wrhist or (wrhist[q, 0] == 0.0 and wrhist[q, 1] == 0.0
+                                            and wrhist[q, 2] == 0.0))):
+                if disp_i < 0.0:
+                    e0 = xi0 - x_ref[i, 0]
+                    e1 = xi1 - x_ref[i, 1]
+                    e2 = xi2 - x_ref[i, 2]
+                    disp_i = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+                if (wdist0[q] - disp_i - wall_disp[prim_wall[pidx]] > far
+                        or triangle_beyond(prims[pidx], xi0, xi1, xi2, ri)):
+                    sstate[q] = SLOT_CLEAR
+                    continue
             dist, nx, ny, nz, qx, qy, qz, region = primitive_query(
                 prim_types[pidx], prims[pidx], xi0, xi1, xi2
             )
@@ -185,6 +209,8 @@ def contact_pass(
         for q in range(q0, q1):
             pidx = wprim[q]
             if sstate[q] != 1:
+                if sstate[q] == SLOT_CLEAR:
+                    continue
                 whist[q, 0] = 0.0
                 whist[q, 1] = 0.0
                 whist[q, 2] = 0.0
@@ -328,7 +354,8 @@ def select_mesh_contacts(q0, q1, xi0, xi1, xi2, ri, wprim, prim_types, prim_wall
     facets of a triangulated curved surface feels a force that changes continuously. A
     contact that appears on a new triangle inherits the tangential (and rolling) history
     of a dropped slot of the same mesh with a similar normal, so springs survive edges.
-    States: 0 none, 1 active, 3 dropped, 4 merged.
+    States: 0 none, 1 active, 3 dropped, 4 merged, 5 consumed (6: skipped as out of
+    reach by the contact pass).
     """
     while True:
         best = -1

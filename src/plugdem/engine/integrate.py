@@ -275,7 +275,7 @@ def advance(
     # pairs
     row_ptr, nbr, hist, rhist, pf, pt, pr, pact, col_ptr, col_k,
     # wall slots
-    wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate,
+    wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate, wdist0,
     # walls
     prim_types, prim_wall, prim_feat, prims, prims_ref, wall_mat, wall_center, wall_center_ref,
     wall_rot,
@@ -296,9 +296,9 @@ def advance(
         contact_pass(
             x, v, w, R, m, inv_I, mat, f, t, roll_s,
             row_ptr, nbr, hist, rhist, pf, pt, pr, pact,
-            wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate,
+            wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate, wdist0,
             prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
-            table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
+            wall_disp, x_ref, table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
         )
         sum_wall_loads(wprim, wforce, wtorque, prim_wall, wall_f, wall_t)
         if has_bonds:

@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from plugdem.engine.walls import primitive_distance
+from plugdem.engine.walls import primitive_distance, triangle_beyond
 
 
 @njit(cache=True, parallel=True)
@@ -166,9 +166,10 @@ def carry_pair_history(row_ptr, nbr, perm, old_row_ptr, old_nbr, old_hist, new_h
 
 @njit(cache=True, parallel=True)
 def _wall_pass(x, radius, skin, prim_types, prims, global_prims, cells, tri_start, tri_items,
-               row_ptr, out, fill):
+               row_ptr, out, dist_out, fill):
     """Count or write, per particle, the primitives closer than radius + skin: every
-    plane and rectangle, and the triangles binned into the particle's cell."""
+    plane and rectangle, and the triangles binned into the particle's cell (with their
+    distances, ``dist_out``)."""
     n = x.shape[0]
     counts = np.zeros(n, dtype=np.int64)
     for i in prange(n):
@@ -181,14 +182,18 @@ def _wall_pass(x, radius, skin, prim_types, prims, global_prims, cells, tri_star
             if d < lim:
                 if fill:
                     out[base + m] = p
+                    dist_out[base + m] = d
                 m += 1
         c = cells[i]
         for q in range(tri_start[c], tri_start[c + 1]):
             p = tri_items[q]
+            if triangle_beyond(prims[p], x[i, 0], x[i, 1], x[i, 2], lim):
+                continue
             d = primitive_distance(prim_types[p], prims[p], x[i, 0], x[i, 1], x[i, 2])
             if d < lim:
                 if fill:
                     out[base + m] = p
+                    dist_out[base + m] = d
                 m += 1
         counts[i] = m
     return counts
@@ -234,24 +239,26 @@ def bin_triangles(prim_types, prims, reach, lo, inv_cell, dims):
 
 
 def build_wall_list(x, radius, skin, prim_types, prims, cells, grid):
-    """CSR (particle -> nearby primitives) and the triangle bins used to build it."""
+    """CSR (particle -> nearby primitives) and each slot's distance now (m; signed for
+    planes)."""
     n = x.shape[0]
     dummy = np.zeros(0, dtype=np.int32)
     if prims.shape[0] == 0:
-        return np.zeros(n + 1, dtype=np.int64), dummy
+        return np.zeros(n + 1, dtype=np.int64), dummy, np.zeros(0)
     global_prims = np.flatnonzero(prim_types != 2).astype(np.int32)
     reach = float(radius.max()) + skin
     tri_start, tri_items = bin_triangles(prim_types, prims, reach, grid.lo, grid.inv_cell,
                                          grid.dims)
     dummy_ptr = np.zeros(n + 1, dtype=np.int64)
     counts = _wall_pass(x, radius, skin, prim_types, prims, global_prims, cells, tri_start,
-                        tri_items, dummy_ptr, dummy, False)
+                        tri_items, dummy_ptr, dummy, np.zeros(0), False)
     row_ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=row_ptr[1:])
     out = np.empty(int(row_ptr[-1]), dtype=np.int32)
+    dist = np.empty(int(row_ptr[-1]))
     _wall_pass(x, radius, skin, prim_types, prims, global_prims, cells, tri_start, tri_items,
-               row_ptr, out, True)
-    return row_ptr, out
+               row_ptr, out, dist, True)
+    return row_ptr, out, dist
 
 
 @njit(cache=True, parallel=True)

@@ -718,7 +718,7 @@ class Simulation:
                  pf=np.zeros((len(nbr), 3)), pt=np.zeros((len(nbr), 3)), pr=np.zeros(len(nbr)),
                  pact=np.ones(len(nbr), dtype=np.uint8))  # 1: clear on the first step
         # wall slots
-        wrow_ptr, wprim = NB.build_wall_list(st.x, st.radius, self._skin, L["prim_types"],
+        wrow_ptr, wprim, wdist0 = NB.build_wall_list(st.x, st.radius, self._skin, L["prim_types"],
                                              L["prims"], sorted_cells, grid)
         whist = np.zeros((len(wprim), 3))
         wrhist = np.zeros((len(wprim), 3) if use_rhist else (0, 3))
@@ -728,7 +728,7 @@ class Simulation:
             if use_rhist and L["wrhist"].shape[0] == L["whist"].shape[0]:
                 NB.carry_wall_history(wrow_ptr, wprim, perm, L["wrow_ptr"], L["wprim"],
                                       L["wrhist"], wrhist)
-        L.update(wrow_ptr=wrow_ptr, wprim=wprim, whist=whist, wrhist=wrhist,
+        L.update(wrow_ptr=wrow_ptr, wprim=wprim, wdist0=wdist0, whist=whist, wrhist=wrhist,
                  wforce=np.zeros((len(wprim), 3)), wtorque=np.zeros((len(wprim), 3)),
                  sgeom=np.zeros((len(wprim), 8)), sstate=np.zeros(len(wprim), dtype=np.int8))
         L["wall_disp"][:] = 0.0
@@ -874,7 +874,7 @@ class Simulation:
                 L["row_ptr"], L["nbr"], L["hist"], L["rhist"], L["pf"], L["pt"], L["pr"],
                 L["pact"], L["col_ptr"], L["col_k"],
                 L["wrow_ptr"], L["wprim"], L["whist"], L["wrhist"], L["wforce"], L["wtorque"],
-                L["sgeom"], L["sstate"],
+                L["sgeom"], L["sstate"], L["wdist0"],
                 L["prim_types"], L["prim_wall"], L["prim_feat"], L["prims"], L["prims_ref"],
                 L["wall_mat"],
                 L["wall_center"], L["wall_center_ref"], L["wall_rot"], L["wall_vel"],

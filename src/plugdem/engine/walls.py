@@ -76,6 +76,31 @@ def primitive_query(ptype, g, px, py, pz):
 
 
 @njit(cache=True)
+def triangle_beyond(g, px, py, pz, reach):
+    """True when triangle row ``g`` is certainly farther than ``reach`` from p.
+
+    Two lower bounds of the distance, each a few operations (the closest-point query is
+    several times dearer): the distance to the triangle's plane and the distance to its
+    axis-aligned bounding box. A margin of 1e-9 · reach keeps the test conservative
+    against rounding, so a triangle it rejects is one the full query would reject too.
+    """
+    lim = reach * (1.0 + 1e-9)
+    s = (px - g[0]) * g[9] + (py - g[1]) * g[10] + (pz - g[2]) * g[11]
+    if abs(s) > lim:
+        return True
+    e2 = 0.0
+    for a in range(3):
+        p = px if a == 0 else (py if a == 1 else pz)
+        lo = min(g[a], min(g[3 + a], g[6 + a]))
+        hi = max(g[a], max(g[3 + a], g[6 + a]))
+        if p < lo:
+            e2 += (lo - p) * (lo - p)
+        elif p > hi:
+            e2 += (p - hi) * (p - hi)
+    return e2 > lim * lim
+
+
+@njit(cache=True)
 def primitive_distance(ptype, g, px, py, pz):
     """Distance from p to the primitive (signed for planes), see :func:`primitive_query`."""
     return primitive_query(ptype, g, px, py, pz)[0]

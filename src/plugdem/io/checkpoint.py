@@ -143,6 +143,9 @@ def load_checkpoint(path: str | os.PathLike):
     pdata = {k.split("/", 1)[1]: z[k] for k in files if k.startswith("particles/")}
     sim._state.load_arrays(pdata, config["next_id"])
     sim._lists = {k.split("/", 1)[1]: z[k] for k in files if k.startswith("lists/")}
+    if "wprim" in sim._lists and "wdist0" not in sim._lists:
+        # written before wall slots kept their rebuild distance: 0 disables the shortcut
+        sim._lists["wdist0"] = np.zeros(len(sim._lists["wprim"]))
     if config["has_x_ref"]:
         sim._x_ref = z["x_ref"]
     sim._map_to_list = z["map_to_list"] if config["has_map"] else None
