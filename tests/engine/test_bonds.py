@@ -15,9 +15,9 @@ ROOT = Material(name="root", density=1000, shear_modulus=1e7, poisson=0.3)
 INTER = {("root", "root"): Interaction(restitution=0.5, static_friction=0.3)}
 
 
-def bonded_pair(spec, gap=0.0, dt=None):
+def bonded_pair(spec, gap=0.0, dt=None, skin=None):
     sim = Simulation([ROOT], INTER, gravity=(0, 0, 0), dt=dt, bonds={("root", "root"): spec},
-                     domain=((-1, -1, -1), (1, 1, 1)))
+                     domain=((-1, -1, -1), (1, 1, 1)), skin=skin)
     d = 2 * RAD + gap
     sim.add_particles([[0, 0, 0], [d, 0, 0]], RAD, "root", contact_radii=RAD + max(gap, 0) / 2
                       + 1e-6, fixed="all")
@@ -210,10 +210,32 @@ def test_break_on_contact_loss():
     assert sim.bonds.breaks and sim.bonds.breaks[0].mode == "separation"
 
 
-def bonded_box(threads=None, seed=2):
+def test_bond_stretched_beyond_the_neighbour_list_keeps_its_law():
+    """A bond is evaluated with its pair's list slot; a pair pulled apart further than
+    the list's reach is kept in the list for the bond (and only for it)."""
+    sp = spec(critical_normal_stress=1e12, critical_shear_stress=1e12,
+              break_on_contact_loss=False)
+    sim = bonded_pair(sp, dt=1e-6, skin=2e-4)
+    v = 0.05
+    sim.set_velocities([[0, 0, 0], [v, 0, 0]])
+    sim.step(40_000)  # 2 mm apart: ten times the skin
+    x = sim.particles.positions
+    gap = x[1, 0] - x[0, 0] - 2 * RAD
+    assert gap == pytest.approx(v * 40_000 * sim.dt, rel=1e-9)
+    assert gap > 5 * sim._skin and sim.rebuild_count > 2
+    assert sim.n_pairs_listed == 1 and sim.bonds.n_intact() == 1
+    load = sim.bond_loads()
+    assert load["normal_force"][0] == pytest.approx(sp.normal_stiffness_per_area * AREA * gap,
+                                                    rel=1e-9)
+    # Newton's third law through the pair slot: equal and opposite forces
+    f = sim._state.f
+    assert f[0, 0] == pytest.approx(-f[1, 0], rel=1e-12) and f[0, 0] > 0
+
+
+def bonded_box(threads=None, seed=2, skin=None):
     from .test_neighbor_list import stirred_box
 
-    sim = stirred_box(seed=seed, threads=threads)
+    sim = stirred_box(seed=seed, threads=threads, skin=skin)
     specs = {("soft", "soft"): spec(critical_normal_stress=3e3, critical_shear_stress=3e3,
                                     normal_stiffness_per_area=2e8, shear_stiffness_per_area=1e8,
                                     disk_radius_scale=0.8),
@@ -241,6 +263,24 @@ def test_bonded_trajectory_independent_of_threads():
     assert out[0][2] == out[1][2] and out[0][2] > 0  # some bonds broke, the same ones
     for a, b in zip(out[0], out[1], strict=True):
         assert np.array_equal(a, b)
+
+
+def test_bonded_trajectory_independent_of_the_skin():
+    """The skin changes which pairs are listed, how the rows are ordered and when the list
+    is rebuilt (bonds turned to a new owner, stretched pairs appended): none of it may
+    change the physics beyond round-off."""
+    out = []
+    for skin in (5e-5, 4e-4):
+        sim = bonded_box(skin=skin)
+        sim.run(steps=150)
+        out.append((sim, sim.particles.positions, sim.particles.angular_velocities))
+    assert out[0][0].rebuild_count > out[1][0].rebuild_count
+    np.testing.assert_allclose(out[0][1], out[1][1], rtol=0, atol=1e-12)
+    scale = np.abs(out[1][2]).max()
+    np.testing.assert_allclose(out[0][2], out[1][2], rtol=0, atol=1e-7 * scale)
+    breaks = [sorted((b.step, min(b.id_a, b.id_b), max(b.id_a, b.id_b), b.mode)
+                     for b in sim.bonds.breaks) for sim, _, _ in out]
+    assert breaks[0] == breaks[1] and len(breaks[0]) > 0
 
 
 def test_checkpoint_round_trip_with_bonds(tmp_path):

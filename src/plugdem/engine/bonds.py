@@ -1,8 +1,9 @@
 """Bonds seen from Python: creation, bookkeeping across re-sorting, failure log, output.
 
-Bonds live in their own arrays, in compressed-row form by their first particle (the
-smaller slot index) with a transposed index for the second, like contact pairs, so the
-bond pass runs in parallel without atomics. Each bond carries its own parameters
+Bonds live in their own arrays, one row per bond, stored in the order of their pairs'
+slots in the neighbour list: the contact pass evaluates each bond with its pair and
+hands the second particle's share to the reduction through the pair's slot, so bonds
+need no pass, no buffers and no atomics of their own. Each bond carries its own parameters
 (copied from the material pair's :class:`plugdem.BondSpec` at creation) and its state
 (the four load vectors on the first particle). A pair is bonded at most once, ever;
 a broken bond is logged (time, place, mode, stresses) and dropped at the next rebuild.
@@ -14,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from plugdem.engine import bondlaw as BL
 from plugdem.materials import BondSpec
@@ -49,6 +51,41 @@ def spec_row(spec: BondSpec, r_a: float, r_b: float) -> np.ndarray:
     return row
 
 
+def _append_pairs(row_ptr, nbr, rows, cols):
+    """The CSR list with the pairs (rows[k], cols[k]) appended to their rows."""
+    n = row_ptr.shape[0] - 1
+    own = np.repeat(np.arange(n, dtype=np.int64), np.diff(row_ptr))
+    all_rows = np.concatenate([own, np.asarray(rows, dtype=np.int64)])
+    all_cols = np.concatenate([nbr, np.asarray(cols, dtype=np.int32)])
+    order = np.argsort(all_rows, kind="stable")  # listed pairs first in each row
+    new_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(all_rows, minlength=n), out=new_ptr[1:])
+    return new_ptr, np.ascontiguousarray(all_cols[order])
+
+
+@njit(cache=True)
+def find_pair_slots(row_ptr, nbr, bi, bj):
+    """List slot of each bond's pair (−1: not listed) and whether it is listed in the
+    row of its second particle (``flip``)."""
+    nb = bi.shape[0]
+    slot = np.full(nb, -1, dtype=np.int64)
+    flip = np.zeros(nb, dtype=np.bool_)
+    for b in range(nb):
+        i = bi[b]
+        j = bj[b]
+        for k in range(row_ptr[i], row_ptr[i + 1]):
+            if nbr[k] == j:
+                slot[b] = k
+                break
+        if slot[b] < 0:
+            for k in range(row_ptr[j], row_ptr[j + 1]):
+                if nbr[k] == i:
+                    slot[b] = k
+                    flip[b] = True
+                    break
+    return slot, flip
+
+
 def _key(a, b):
     a = np.asarray(a, dtype=np.int64)
     b = np.asarray(b, dtype=np.int64)
@@ -72,12 +109,7 @@ class BondSet:
         self.breaks: list[BondBreak] = []
         self._history: list[tuple[float, int, int]] = []
         self.created = 0
-        self._sorted = False
-        self.row_ptr = np.zeros(1, dtype=np.int64)
-        self.col_ptr = np.zeros(1, dtype=np.int64)
-        self.col_k = np.zeros(0, dtype=np.int32)
-        self.bf = np.zeros((0, 3))
-        self.bt = np.zeros((0, 3))
+        self.pair_bond = np.zeros(0, dtype=np.int32)  # bond of each neighbour-list slot
 
     # ------------------------------------------------------------------ queries
     def __len__(self) -> int:
@@ -115,7 +147,6 @@ class BondSet:
         self.event = np.concatenate([self.event, np.zeros((idx.size, 7))])
         self.ever = np.union1d(self.ever, keys[fresh])
         self.created += int(idx.size)
-        self._sorted = False
         return int(idx.size)
 
     # ------------------------------------------------------------------ bookkeeping
@@ -135,7 +166,6 @@ class BondSet:
         self.state[swap] *= -1.0
         self.bi = np.where(swap, b, a).astype(np.int64)
         self.bj = np.where(swap, a, b).astype(np.int32)
-        self._sorted = False
 
     def _take(self, idx):
         self.bi = self.bi[idx]
@@ -145,24 +175,40 @@ class BondSet:
         self.status = self.status[idx]
         self.event = np.ascontiguousarray(self.event[idx])
 
-    def compact_and_index(self, n_particles: int) -> None:
-        """Drop broken bonds, sort by first particle, build the row and column indices."""
+    def index_into_list(self, n_particles: int, row_ptr: np.ndarray,
+                        nbr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Drop broken bonds and give every intact bond a slot of the neighbour list.
+
+        The contact pass evaluates a bond together with its pair (``pair_bond[k]`` = the
+        bond of list slot k, or −1), so every bonded pair must be listed: a pair stretched
+        beyond the list's reach is appended to the row of its first particle. A bond is
+        turned to the list's orientation (first particle = the row's owner; the loads
+        stored on the first particle change sign) and the bonds are stored in slot order.
+        Returns the (possibly extended) ``row_ptr``, ``nbr``.
+        """
         keep = np.flatnonzero(self.status == self.STATUS_INTACT)
         if keep.size != len(self):
             self._take(keep)
-        order = np.lexsort((self.bj, self.bi))
-        self._take(order)
-        counts = np.bincount(self.bi, minlength=n_particles)
-        self.row_ptr = np.zeros(n_particles + 1, dtype=np.int64)
-        np.cumsum(counts, out=self.row_ptr[1:])
-        order_j = np.argsort(self.bj, kind="stable")
-        self.col_k = order_j.astype(np.int32)
-        cj = np.bincount(self.bj, minlength=n_particles)
-        self.col_ptr = np.zeros(n_particles + 1, dtype=np.int64)
-        np.cumsum(cj, out=self.col_ptr[1:])
-        self.bf = np.zeros((len(self), 3))
-        self.bt = np.zeros((len(self), 3))
-        self._sorted = True
+        if len(self):
+            slot, flip = find_pair_slots(row_ptr, nbr, self.bi, self.bj.astype(np.int64))
+            missing = np.flatnonzero(slot < 0)
+            if missing.size:
+                row_ptr, nbr = _append_pairs(row_ptr, nbr, self.bi[missing],
+                                             self.bj[missing].astype(np.int32))
+                slot, flip = find_pair_slots(row_ptr, nbr, self.bi,
+                                             self.bj.astype(np.int64))
+            if np.any(flip):
+                self.bi, self.bj = (np.where(flip, self.bj, self.bi).astype(np.int64),
+                                    np.where(flip, self.bi, self.bj).astype(np.int32))
+                self.state[flip] *= -1.0
+            order = np.argsort(slot, kind="stable")
+            self._take(order)
+            slot = slot[order]
+        else:
+            slot = np.zeros(0, dtype=np.int64)
+        self.pair_bond = np.full(int(nbr.shape[0]), -1, dtype=np.int32)
+        self.pair_bond[slot] = np.arange(len(self), dtype=np.int32)
+        return row_ptr, nbr
 
     def collect_breaks(self, ids: np.ndarray, dt: float, time0: float) -> list[BondBreak]:
         """Log bonds the kernel marked broken since the last call."""
@@ -244,17 +290,16 @@ class BondSet:
     def arrays(self) -> dict[str, np.ndarray]:
         return {"bi": self.bi, "bj": self.bj, "params": self.params, "state": self.state,
                 "status": self.status, "event": self.event, "ever": self.ever,
-                "row_ptr": self.row_ptr, "col_ptr": self.col_ptr, "col_k": self.col_k,
-                "bf": self.bf, "bt": self.bt}
+                "pair_bond": self.pair_bond}
 
     @classmethod
     def from_saved(cls, config: dict, arrays: dict[str, np.ndarray]) -> BondSet:
         b = cls()
-        for k, v in arrays.items():
-            setattr(b, k, np.array(v))
+        for k in ("bi", "bj", "params", "state", "status", "event", "ever", "pair_bond"):
+            if k in arrays:
+                setattr(b, k, np.array(arrays[k]))
         b.created = int(config["created"])
         b.breaks = [BondBreak(**{**d, "position_m": tuple(d["position_m"])})
                     for d in config["breaks"]]
         b._history = [tuple(h) for h in config["history"]]
-        b._sorted = True
         return b

@@ -13,6 +13,7 @@ import math
 
 from numba import njit, prange
 
+from plugdem.engine import bondlaw as BL
 from plugdem.engine import contacts as C
 from plugdem.engine.walls import PRIM_TRI, primitive_query, triangle_beyond
 
@@ -27,11 +28,13 @@ def contact_pass(
     wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate, wdist0,
     prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
     wall_disp, x_ref,
+    pair_bond, Rc, bparams, bstate, bstatus, bevent, step,
     table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
 ):
     n = x.shape[0]
     has_rhist = rhist.shape[0] == hist.shape[0]
     has_wrhist = wrhist.shape[0] == whist.shape[0]
+    has_bonds = bstate.shape[0] > 0
     for i in prange(n):
         xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
         vi0, vi1, vi2 = v[i, 0], v[i, 1], v[i, 2]
@@ -54,7 +57,10 @@ def contact_pass(
             rj = R[j]
             rs = ri + rj
             dist2 = d0 * d0 + d1 * d1 + d2 * d2
-            if dist2 >= rs * rs:
+            touching = dist2 < rs * rs
+            b = pair_bond[k] if has_bonds else -1
+            bonded = b >= 0 and bstatus[b] == 1
+            if not touching and not bonded:
                 # most listed pairs are apart and stay apart: clear their slots once
                 if pact[k]:
                     pact[k] = 0
@@ -89,63 +95,203 @@ def contact_pass(
             ux = vi0 - v[j, 0] + (sy * nz - sz * ny)
             uy = vi1 - v[j, 1] + (sz * nx - sx * nz)
             uz = vi2 - v[j, 2] + (sx * ny - sy * nx)
-            p = table[mati, mat[j]]
-            mj = m[j]
-            r_star = ri * rj / rs
-            m_star = mi * mj / (mi + mj)
-            (cfx, cfy, cfz, ftx, fty, ftz, f_ne, h0, h1, h2) = C.hertz_mindlin(
-                nx, ny, nz, delta, ux, uy, uz, r_star, m_star, p[C.P_ESTAR], p[C.P_GSTAR],
-                p[C.P_BETA], p[C.P_MU_S], hist[k, 0], hist[k, 1], hist[k, 2], dt,
-                keep_norm, clamp, bound_total,
-            )
-            hist[k, 0] = h0
-            hist[k, 1] = h1
-            hist[k, 2] = h2
-            # torque of the tangential force: r_i × F_t with r_i = a_i n (on j: a_j n × F_t)
-            cx = ny * ftz - nz * fty
-            cy = nz * ftx - nx * ftz
-            cz = nx * fty - ny * ftx
-            tix = ai * cx
-            tiy = ai * cy
-            tiz = ai * cz
-            tjx = aj * cx
-            tjy = aj * cy
-            tjz = aj * cz
-            model = int(p[C.P_ROLL_MODEL])
-            prj = 0.0
-            if model == C.ROLL_EDEM:
-                mu_fn = p[C.P_MU_R] * f_ne
-                s_roll += mu_fn * ai
-                prj = mu_fn * aj
-            elif model == C.ROLL_CDT:
-                i_eff = 1.0 / (inv_I[i] + inv_I[j])
-                rx, ry, rz = C.rolling_cdt(
-                    nx, ny, nz, wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2], f_ne,
-                    p[C.P_MU_R], r_star, i_eff, dt, roll_limit,
+            if touching:
+                matj = mat[j]
+                mj = m[j]
+                r_star = ri * rj / rs
+                m_star = mi * mj / (mi + mj)
+                (cfx, cfy, cfz, ftx, fty, ftz, f_ne, h0, h1, h2) = C.hertz_mindlin(
+                    nx, ny, nz, delta, ux, uy, uz, r_star, m_star, table[mati, matj, C.P_ESTAR],
+                    table[mati, matj, C.P_GSTAR], table[mati, matj, C.P_BETA],
+                    table[mati, matj, C.P_MU_S], hist[k, 0], hist[k, 1], hist[k, 2], dt,
+                    keep_norm, clamp, bound_total,
                 )
-                tix += rx
-                tiy += ry
-                tiz += rz
-                tjx -= rx
-                tjy -= ry
-                tjz -= rz
-            elif model == C.ROLL_EPSD:
-                i_r = 1.0 / (1.0 / (1.0 / inv_I[i] + mi * ri * ri)
-                             + 1.0 / (1.0 / inv_I[j] + mj * rj * rj))
-                rx, ry, rz, m0, m1, m2 = C.rolling_epsd(
-                    nx, ny, nz, wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2], delta, f_ne,
-                    p[C.P_MU_R], r_star, p[C.P_ESTAR], p[C.P_KR_FACTOR], p[C.P_ETA_R], i_r,
-                    rhist[k, 0], rhist[k, 1], rhist[k, 2], dt,
-                )
-                rhist[k, 0] = m0
-                rhist[k, 1] = m1
-                rhist[k, 2] = m2
-                tix += rx
-                tiy += ry
-                tiz += rz
-                tjx -= rx
-                tjy -= ry
-                tjz -= rz
+                hist[k, 0] = h0
+                hist[k, 1] = h1
+                hist[k, 2] = h2
+                # torque of the tangential force: r_i × F_t with r_i = a_i n (on j: a_j n × F_t)
+                cx = ny * ftz - nz * fty
+                cy = nz * ftx - nx * ftz
+                cz = nx * fty - ny * ftx
+                tix = ai * cx
+                tiy = ai * cy
+                tiz = ai * cz
+                tjx = aj * cx
+                tjy = aj * cy
+                tjz = aj * cz
+                model = int(table[mati, matj, C.P_ROLL_MODEL])
+                prj = 0.0
+                if model == C.ROLL_EDEM:
+                    mu_fn = table[mati, matj, C.P_MU_R] * f_ne
+                    s_roll += mu_fn * ai
+                    prj = mu_fn * aj
+                elif model == C.ROLL_CDT:
+                    i_eff = 1.0 / (inv_I[i] + inv_I[j])
+                    rx, ry, rz = C.rolling_cdt(
+                        nx, ny, nz, wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2], f_ne,
+                        table[mati, matj, C.P_MU_R], r_star, i_eff, dt, roll_limit,
+                    )
+                    tix += rx
+                    tiy += ry
+                    tiz += rz
+                    tjx -= rx
+                    tjy -= ry
+                    tjz -= rz
+                elif model == C.ROLL_EPSD:
+                    i_r = 1.0 / (1.0 / (1.0 / inv_I[i] + mi * ri * ri)
+                                 + 1.0 / (1.0 / inv_I[j] + mj * rj * rj))
+                    rx, ry, rz, m0, m1, m2 = C.rolling_epsd(
+                        nx, ny, nz, wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2], delta, f_ne,
+                        table[mati, matj, C.P_MU_R], r_star, table[mati, matj, C.P_ESTAR],
+                        table[mati, matj, C.P_KR_FACTOR], table[mati, matj, C.P_ETA_R], i_r,
+                        rhist[k, 0], rhist[k, 1], rhist[k, 2], dt,
+                    )
+                    rhist[k, 0] = m0
+                    rhist[k, 1] = m1
+                    rhist[k, 2] = m2
+                    tix += rx
+                    tiy += ry
+                    tiz += rz
+                    tjx -= rx
+                    tjy -= ry
+                    tjz -= rz
+            else:  # a bond holds the pair together across a gap: no contact force
+                hist[k, 0] = 0.0
+                hist[k, 1] = 0.0
+                hist[k, 2] = 0.0
+                if has_rhist:
+                    rhist[k, 0] = 0.0
+                    rhist[k, 1] = 0.0
+                    rhist[k, 2] = 0.0
+                cfx = 0.0
+                cfy = 0.0
+                cfz = 0.0
+                tix = 0.0
+                tiy = 0.0
+                tiz = 0.0
+                tjx = 0.0
+                tjy = 0.0
+                tjz = 0.0
+                prj = 0.0
+            if bonded:
+                # the bond law (module bondlaw; written out here, where the pair's
+                # geometry is at hand: a call would cost more than the law itself)
+                if bparams[b, BL.B_ROT_WEIGHTED] != 0.0:
+                    wx = (ri * wi0 - rj * w[j, 0]) * inv_d
+                    wy = (ri * wi1 - rj * w[j, 1]) * inv_d
+                    wz = (ri * wi2 - rj * w[j, 2]) * inv_d
+                else:
+                    wx = wi0 - w[j, 0]
+                    wy = wi1 - w[j, 1]
+                    wz = wi2 - w[j, 2]
+                un = ux * nx + uy * ny + uz * nz
+                wn = wx * nx + wy * ny + wz * nz
+                r_b = bparams[b, BL.B_RADIUS]
+                area = math.pi * r_b * r_b
+                j_polar = 0.5 * area * r_b * r_b
+                s_n = bparams[b, BL.B_SN]
+                s_t = bparams[b, BL.B_ST]
+                kn = s_n * area * dt
+                kt = s_t * area * dt
+                ktw = s_t * j_polar * dt
+                kb = s_n * 0.5 * j_polar * dt
+                # normal parts: re-projected scalars; tangential parts: the stored vector
+                # plus the increment, projected onto the current tangent plane
+                fn = bstate[b, 0] * nx + bstate[b, 1] * ny + bstate[b, 2] * nz - kn * un
+                mn = bstate[b, 6] * nx + bstate[b, 7] * ny + bstate[b, 8] * nz - ktw * wn
+                ax = bstate[b, 3] - kt * ux
+                ay = bstate[b, 4] - kt * uy
+                az = bstate[b, 5] - kt * uz
+                an = ax * nx + ay * ny + az * nz
+                bftx = ax - an * nx
+                bfty = ay - an * ny
+                bftz = az - an * nz
+                ex = bstate[b, 9] - kb * wx
+                ey = bstate[b, 10] - kb * wy
+                ez = bstate[b, 11] - kb * wz
+                en = ex * nx + ey * ny + ez * nz
+                mtx = ex - en * nx
+                mty = ey - en * ny
+                mtz = ez - en * nz
+                # failure (σ positive in tension: the force on i points towards j)
+                inv_area = 1.0 / area
+                r_over_j = 2.0 * inv_area / r_b  # R_B / J
+                sig_n = (abs(fn) if bparams[b, BL.B_STRESS_ABS] != 0.0 else fn) * inv_area
+                mt = math.sqrt(mtx * mtx + mty * mty + mtz * mtz)
+                ft = math.sqrt(bftx * bftx + bfty * bfty + bftz * bftz)
+                sig = sig_n + 2.0 * mt * r_over_j
+                tau = ft * inv_area + abs(mn) * r_over_j
+                mode = 0
+                if sig > bparams[b, BL.B_SIGMA_C]:
+                    mode = BL.MODE_TENSION
+                elif tau > bparams[b, BL.B_TAU_C]:
+                    mode = BL.MODE_SHEAR
+                elif bparams[b, BL.B_BREAK_ON_LOSS] != 0.0 and dist > Rc[i] + Rc[j]:
+                    mode = BL.MODE_SEPARATION
+                if mode != 0:  # broken now: no load, logged by the caller
+                    bstatus[b] = 0
+                    bevent[b, 0] = step
+                    bevent[b, 1] = mode
+                    bevent[b, 2] = sig
+                    bevent[b, 3] = tau
+                    bevent[b, 4] = xi0 + ai * nx
+                    bevent[b, 5] = xi1 + ai * ny
+                    bevent[b, 6] = xi2 + ai * nz
+                else:
+                    bstate[b, 0] = fn * nx
+                    bstate[b, 1] = fn * ny
+                    bstate[b, 2] = fn * nz
+                    bstate[b, 3] = bftx
+                    bstate[b, 4] = bfty
+                    bstate[b, 5] = bftz
+                    bstate[b, 6] = mn * nx
+                    bstate[b, 7] = mn * ny
+                    bstate[b, 8] = mn * nz
+                    bstate[b, 9] = mtx
+                    bstate[b, 10] = mty
+                    bstate[b, 11] = mtz
+                    gx = fn * nx + bftx
+                    gy = fn * ny + bfty
+                    gz = fn * nz + bftz
+                    qx = mn * nx + mtx
+                    qy = mn * ny + mty
+                    qz = mn * nz + mtz
+                    zeta = bparams[b, BL.B_DAMPING]
+                    if zeta > 0.0:  # the optional bond dashpot (not stored)
+                        utx = ux - un * nx
+                        uty = uy - un * ny
+                        utz = uz - un * nz
+                        wtx = wx - wn * nx
+                        wty = wy - wn * ny
+                        wtz = wz - wn * nz
+                        m_star = mi * m[j] / (mi + m[j])
+                        i_star = 1.0 / (inv_I[i] + inv_I[j])
+                        cn = 2.0 * zeta * math.sqrt(m_star * s_n * area)
+                        ct = 2.0 * zeta * math.sqrt(m_star * s_t * area)
+                        ctw = 2.0 * zeta * math.sqrt(i_star * s_t * j_polar)
+                        cb = 2.0 * zeta * math.sqrt(i_star * s_n * 0.5 * j_polar)
+                        gx -= cn * un * nx + ct * utx
+                        gy -= cn * un * ny + ct * uty
+                        gz -= cn * un * nz + ct * utz
+                        qx -= ctw * wn * nx + cb * wtx
+                        qy -= ctw * wn * ny + cb * wty
+                        qz -= ctw * wn * nz + cb * wtz
+                        # the tangential dashpot acts at the contact point like F_t
+                        bftx -= ct * utx
+                        bfty -= ct * uty
+                        bftz -= ct * utz
+                    bx = ny * bftz - nz * bfty
+                    by = nz * bftx - nx * bftz
+                    bz = nx * bfty - ny * bftx
+                    cfx += gx
+                    cfy += gy
+                    cfz += gz
+                    tix += ai * bx + qx
+                    tiy += ai * by + qy
+                    tiz += ai * bz + qz
+                    tjx += aj * bx - qx
+                    tjy += aj * by - qy
+                    tjz += aj * bz - qz
             fx += cfx
             fy += cfy
             fz += cfz
@@ -247,10 +393,11 @@ def contact_pass(
             ux = vi0 - vwx + ai * (wi1 * nz - wi2 * ny)
             uy = vi1 - vwy + ai * (wi2 * nx - wi0 * nz)
             uz = vi2 - vwz + ai * (wi0 * ny - wi1 * nx)
-            p = table[mati, wall_mat[wl]]
+            matw = wall_mat[wl]
             (cfx, cfy, cfz, ftx, fty, ftz, f_ne, h0, h1, h2) = C.hertz_mindlin(
-                nx, ny, nz, delta, ux, uy, uz, ri, mi, p[C.P_ESTAR], p[C.P_GSTAR],
-                p[C.P_BETA], p[C.P_MU_S], whist[q, 0], whist[q, 1], whist[q, 2], dt,
+                nx, ny, nz, delta, ux, uy, uz, ri, mi, table[mati, matw, C.P_ESTAR],
+                table[mati, matw, C.P_GSTAR], table[mati, matw, C.P_BETA],
+                table[mati, matw, C.P_MU_S], whist[q, 0], whist[q, 1], whist[q, 2], dt,
                 keep_norm, clamp, bound_total,
             )
             whist[q, 0] = h0
@@ -259,12 +406,12 @@ def contact_pass(
             tix = ai * (ny * ftz - nz * fty)
             tiy = ai * (nz * ftx - nx * ftz)
             tiz = ai * (nx * fty - ny * ftx)
-            model = int(p[C.P_ROLL_MODEL])
+            model = int(table[mati, matw, C.P_ROLL_MODEL])
             if model == C.ROLL_EDEM:
-                s_roll += p[C.P_MU_R] * f_ne * ai
+                s_roll += table[mati, matw, C.P_MU_R] * f_ne * ai
             elif model == C.ROLL_CDT:
                 rx, ry, rz = C.rolling_cdt(
-                    nx, ny, nz, wi0 - ox, wi1 - oy, wi2 - oz, f_ne, p[C.P_MU_R], ri,
+                    nx, ny, nz, wi0 - ox, wi1 - oy, wi2 - oz, f_ne, table[mati, matw, C.P_MU_R], ri,
                     1.0 / inv_I[i], dt, roll_limit,
                 )
                 tix += rx
@@ -273,8 +420,9 @@ def contact_pass(
             elif model == C.ROLL_EPSD:
                 i_r = 1.0 / inv_I[i] + mi * ri * ri
                 rx, ry, rz, m0, m1, m2 = C.rolling_epsd(
-                    nx, ny, nz, wi0 - ox, wi1 - oy, wi2 - oz, delta, f_ne, p[C.P_MU_R], ri,
-                    p[C.P_ESTAR], p[C.P_KR_FACTOR], p[C.P_ETA_R], i_r,
+                    nx, ny, nz, wi0 - ox, wi1 - oy, wi2 - oz, delta, f_ne,
+                    table[mati, matw, C.P_MU_R], ri, table[mati, matw, C.P_ESTAR],
+                    table[mati, matw, C.P_KR_FACTOR], table[mati, matw, C.P_ETA_R], i_r,
                     wrhist[q, 0], wrhist[q, 1], wrhist[q, 2], dt,
                 )
                 wrhist[q, 0] = m0

@@ -16,7 +16,6 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from plugdem.engine.bondlaw import bond_pass
 from plugdem.engine.forces import contact_pass, sum_wall_loads
 
 STATUS_DONE, STATUS_REBUILD, STATUS_NAN, STATUS_ESCAPE, STATUS_SPEED = 0, 1, 2, 3, 4
@@ -43,10 +42,11 @@ def hertz_time(m_star: float, r_star: float, e_star: float, speed: float) -> flo
 @njit(cache=True, parallel=True)
 def reduce_and_integrate(
     x, v, w, f, t, roll_s, inv_m, inv_I, flags, fext, text, x_ref,
-    col_ptr, col_k, pf, pt, pr, bcol_ptr, bcol_k, bf, bt, gravity, dt, roll_limit, lo, hi,
+    col_ptr, col_k, pf, pt, pr, gravity, dt, roll_limit, lo, hi,
     max_speed, block_disp, block_status, block_culprit, local_damping,
 ):
-    """Sum each particle's second-member pair and bond loads, then advance it one step."""
+    """Sum each particle's second-member pair loads (contact and bond), then advance it one
+    step."""
     n = x.shape[0]
     nb = (n + 63) // 64
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
@@ -68,14 +68,6 @@ def reduce_and_integrate(
                 ty += pt[k, 1]
                 tz += pt[k, 2]
                 s += pr[k]
-            for q in range(bcol_ptr[i], bcol_ptr[i + 1]):
-                k = bcol_k[q]
-                fx += bf[k, 0]
-                fy += bf[k, 1]
-                fz += bf[k, 2]
-                tx += bt[k, 0]
-                ty += bt[k, 1]
-                tz += bt[k, 2]
             wx, wy, wz = w[i, 0], w[i, 1], w[i, 2]
             if s > 0.0:
                 # EDEM standard rolling: −Σ(μ_r F_ne R_i) ω̂_i, never reversing ω in one step
@@ -281,7 +273,7 @@ def advance(
     wall_rot,
     wall_vel, wall_omega, wall_moving, wall_prim_start, wall_extent, wall_disp, wall_f, wall_t,
     # bonds
-    Rc, brow_ptr, bj, bparams, bstate, bf, bt, bstatus, bevent, bcol_ptr, bcol_k, has_bonds,
+    Rc, pair_bond, bparams, bstate, bstatus, bevent,
     # physics
     table, gravity, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
     # control
@@ -298,15 +290,13 @@ def advance(
             row_ptr, nbr, hist, rhist, pf, pt, pr, pact,
             wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate, wdist0,
             prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
-            wall_disp, x_ref, table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
+            wall_disp, x_ref, pair_bond, Rc, bparams, bstate, bstatus, bevent, step_no,
+            table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
         )
         sum_wall_loads(wprim, wforce, wtorque, prim_wall, wall_f, wall_t)
-        if has_bonds:
-            bond_pass(x, v, w, R, Rc, m, inv_I, f, t, brow_ptr, bj, bparams, bstate, bf, bt,
-                      bstatus, bevent, dt, step_no)
         reduce_and_integrate(
             x, v, w, f, t, roll_s, inv_m, inv_I, flags, fext, text, x_ref,
-            col_ptr, col_k, pf, pt, pr, bcol_ptr, bcol_k, bf, bt, gravity, dt, roll_limit,
+            col_ptr, col_k, pf, pt, pr, gravity, dt, roll_limit,
             lo, hi, max_speed, block_disp, block_status, block_culprit, local_damping,
         )
         move_walls(wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega, wall_moving,

@@ -705,6 +705,8 @@ class Simulation:
         start = NB.cell_starts(sorted_cells, grid.n_cells)
         row_ptr, nbr = NB.build_half_list(st.x, st.radius, sorted_cells, start, grid.dims,
                                           self._skin, grid.inv_cell)
+        # every bonded pair is listed (bonds are evaluated with their pair)
+        row_ptr, nbr = self._bonds.index_into_list(n, row_ptr, nbr)
         use_rhist = self._uses_model("epsd")
         hist = np.zeros((len(nbr), 3))
         rhist = np.zeros((len(nbr), 3) if use_rhist else (0, 3))
@@ -732,7 +734,6 @@ class Simulation:
                  wforce=np.zeros((len(wprim), 3)), wtorque=np.zeros((len(wprim), 3)),
                  sgeom=np.zeros((len(wprim), 8)), sstate=np.zeros(len(wprim), dtype=np.int8))
         L["wall_disp"][:] = 0.0
-        self._bonds.compact_and_index(n)
         self._x_ref = st.x.copy()
         nb = (n + I.BLOCK - 1) // I.BLOCK
         self._blocks = (np.zeros(nb), np.zeros(nb, dtype=np.int64), np.zeros(nb, dtype=np.int64))
@@ -867,6 +868,8 @@ class Simulation:
             if not self._lists_valid:
                 self._rebuild()
             st, L, B = self._state, self._lists, self._bonds
+            if B.pair_bond.shape[0] != L["nbr"].shape[0]:  # no bonds indexed yet
+                B.pair_bond = np.full(L["nbr"].shape[0], -1, dtype=np.int32)
             k, status, culprit = I.advance(
                 n_steps - done,
                 st.x, st.v, st.w, st.f, st.t, st.roll_s, st.radius, st.mass, st.inv_mass,
@@ -880,8 +883,7 @@ class Simulation:
                 L["wall_center"], L["wall_center_ref"], L["wall_rot"], L["wall_vel"],
                 L["wall_omega"], L["wall_moving"], L["wall_prim_start"], L["wall_extent"],
                 L["wall_disp"], L["wall_f"], L["wall_t"],
-                st.contact_radius, B.row_ptr, B.bj, B.params, B.state, B.bf, B.bt, B.status,
-                B.event, B.col_ptr, B.col_k, len(B) > 0,
+                st.contact_radius, B.pair_bond, B.params, B.state, B.status, B.event,
                 self._table, self.gravity, self._dt,
                 self.options.history_rotation == "project_keep_norm",
                 self.options.clamp_normal_force, self.options.friction_bound == "total",
