@@ -72,14 +72,15 @@ def quarter_pack(pack: dict) -> dict:
     return {"positions": x[keep], "radii": r[keep], "side_x": half, "side_y": half}
 
 
-#: contact radius scale of the bonded pack: 1.05 bonds every touching pair (and pairs
-#: with gaps under 5 % of the radii)
-BONDED_CONTACT_SCALE = 1.05
+#: contact radius scale of the bonded pack: 1.0 bonds exactly the touching pairs (the
+#: issue's "every touching pair bonded"); 1.05 also bonds pairs with gaps under 5 % of
+#: the radii (about a third more bonds)
+BONDED_CONTACT_SCALE = 1.0
 
 
 def pack_simulation(positions, radii, side_x=PACK_SIDE, side_y=PACK_SIDE, walls="planes",
                     mesh_edge=None, skin=None, threads=None, rolling_model=None,
-                    bonded=False) -> Simulation:
+                    bonded=False, bond_scale=BONDED_CONTACT_SCALE) -> Simulation:
     pre = load_preset("broccoli")
     inter = interactions_from(pre)
     if rolling_model:
@@ -89,7 +90,7 @@ def pack_simulation(positions, radii, side_x=PACK_SIDE, side_y=PACK_SIDE, walls=
                      domain=((-0.005, -0.005, -0.005), (side_x + 0.005, side_y + 0.005, top)))
     if bonded:  # every touching pair bonded with the broccoli substrate's bond parameters
         sim.add_particles(positions, radii, material="substrate",
-                          contact_radii=np.asarray(radii) * BONDED_CONTACT_SCALE)
+                          contact_radii=np.asarray(radii) * bond_scale)
         sim.set_bond_spec(("substrate", "substrate"),
                           bond_specs_from(pre)[("substrate", "substrate")])
         sim.create_bonds()
@@ -115,42 +116,65 @@ def _rss_bytes() -> int:
         return int(fh.read().split()[1]) * resource.getpagesize()
 
 
-def time_case(positions, radii, *, steps=5000, warmup=500, repeats=3, threads=None,
-              side_x=PACK_SIDE, side_y=PACK_SIDE, walls="planes", mesh_edge=None,
-              skin=None, rolling_model=None, bonded=False) -> dict:
-    """Median throughput of ``repeats`` fresh runs of ``steps`` steps (after ``warmup``)."""
-    runs = []
+def _timed_run(positions, radii, *, steps, warmup, track_memory, threads=None,
+               side_x=PACK_SIDE, side_y=PACK_SIDE, walls="planes", mesh_edge=None, skin=None,
+               rolling_model=None, bonded=False, bond_scale=BONDED_CONTACT_SCALE) -> dict:
+    """One fresh run: build, ``warmup`` steps, then ``steps`` timed steps."""
+    if track_memory:
+        rss0 = _rss_bytes()
+        tracemalloc.start()
+    sim = pack_simulation(positions, radii, side_x, side_y, walls, mesh_edge, skin, threads,
+                          rolling_model, bonded, bond_scale)
+    sim.run(steps=warmup, progress=False)
+    r0 = sim.rebuild_count
+    t0 = time.perf_counter()
+    sim.run(steps=steps, progress=False)
+    el = time.perf_counter() - t0
     mem = None
-    for rep in range(repeats):
-        track = rep == 0
-        if track:
-            rss0 = _rss_bytes()
-            tracemalloc.start()
-        sim = pack_simulation(positions, radii, side_x, side_y, walls, mesh_edge, skin, threads,
-                              rolling_model, bonded)
-        sim.run(steps=warmup, progress=False)
-        r0 = sim.rebuild_count
-        t0 = time.perf_counter()
-        sim.run(steps=steps, progress=False)
-        el = time.perf_counter() - t0
-        if track:
-            _, peak = tracemalloc.get_traced_memory()
-            tracemalloc.stop()
-            rss1 = _rss_bytes()
-            mem = {"traced_peak_bytes": peak, "traced_peak_bytes_per_particle": peak / len(radii),
-                   "rss_growth_bytes": rss1 - rss0,
-                   "rss_growth_bytes_per_particle": (rss1 - rss0) / len(radii)}
-        contacts = len(sim.contact_pairs()["overlap"])
-        runs.append({"seconds": el, "particle_steps_per_s": len(radii) * steps / el,
-                     "rebuilds": sim.rebuild_count - r0, "pairs_listed": sim.n_pairs_listed,
-                     "contacts": contacts, "bonds": int(sim.bonds.n_intact())})
+    if track_memory:
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        rss1 = _rss_bytes()
+        mem = {"traced_peak_bytes": peak, "traced_peak_bytes_per_particle": peak / len(radii),
+               "rss_growth_bytes": rss1 - rss0,
+               "rss_growth_bytes_per_particle": (rss1 - rss0) / len(radii)}
+    return {"seconds": el, "particle_steps_per_s": len(radii) * steps / el,
+            "rebuilds": sim.rebuild_count - r0, "pairs_listed": sim.n_pairs_listed,
+            "contacts": len(sim.contact_pairs()["overlap"]),
+            "bonds": int(sim.bonds.n_intact()), "memory": mem}
+
+
+def _summary(runs: list[dict], n_particles: int, steps: int, threads, walls: str) -> dict:
     med = statistics.median(r["particle_steps_per_s"] for r in runs)
-    return {"particles": int(len(radii)), "steps": steps, "dt_s": PACK_DT,
+    return {"particles": int(n_particles), "steps": steps, "dt_s": PACK_DT,
             "threads": threads or numba.get_num_threads(), "walls": walls,
             "particle_steps_per_s_median": med,
             "particle_steps_per_s_runs": [r["particle_steps_per_s"] for r in runs],
             "rebuilds": runs[-1]["rebuilds"], "pairs_listed": runs[-1]["pairs_listed"],
-            "contacts": runs[-1]["contacts"], "bonds": runs[-1]["bonds"], "memory": mem}
+            "contacts": runs[-1]["contacts"], "bonds": runs[-1]["bonds"],
+            "memory": runs[0]["memory"]}
+
+
+def time_case(positions, radii, *, steps=5000, warmup=500, repeats=3, threads=None,
+              **case) -> dict:
+    """Median throughput of ``repeats`` fresh runs of ``steps`` steps (after ``warmup``);
+    ``case``: the keywords of :func:`pack_simulation` (walls, bonded, …)."""
+    return time_cases(positions, radii, {"case": case}, steps=steps, warmup=warmup,
+                      repeats=repeats, threads=threads)["case"]
+
+
+def time_cases(positions, radii, cases: dict[str, dict], *, steps=5000, warmup=500,
+               repeats=3, threads=None) -> dict[str, dict]:
+    """Several cases timed side by side: the repeats alternate between the cases (one
+    run of each in turn), so a slow spell of a shared machine falls on all of them and
+    their ratios stay meaningful. Memory is traced in each case's first run."""
+    runs: dict[str, list] = {name: [] for name in cases}
+    for rep in range(repeats):
+        for name, case in cases.items():
+            runs[name].append(_timed_run(positions, radii, steps=steps, warmup=warmup,
+                                         track_memory=rep == 0, threads=threads, **case))
+    return {name: _summary(runs[name], len(radii), steps, threads,
+                           cases[name].get("walls", "planes")) for name in cases}
 
 
 _COMPILE_SNIPPET = """

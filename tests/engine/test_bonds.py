@@ -165,7 +165,7 @@ def test_cantilever_root_bond_breaks_first_at_the_predicted_load():
     n_links, radius, s_n, s_t = 6, 2e-3, 1e9, 5e8
     sigma_c = 2e3  # small enough that the beam stays straight (tip deflection 0.2 % of L N)
     sim, sp, L = cantilever(n_links, radius, s_n, s_t, 0.0)
-    sim.bonds.params[:, 2] = sigma_c  # critical normal stress of every bond
+    sim.bonds.spec_table[:, 2] = sigma_c  # critical normal stress of every bond
     inertia = math.pi * radius**4 / 4
     p_sigma = sigma_c * inertia / (L * (n_links - 0.5) * radius)
     p_tau = 1e12 * math.pi * radius**2

@@ -49,6 +49,8 @@ def box_bed(
     psd = substrate_psd(pre)
     d = psd.sample(n_particles, rng)
     height = box_height_for(d, ((0.0, 0.0), (side_x, side_y)), insert_solid_fraction)
+    # a few spheres fill less than one layer: the region must still fit the largest
+    height = max(height, 2.0 * float(d.max()))
     region = BoxRegion((0.0, 0.0, 0.0), (side_x, side_y, height))
     ins = insert_spheres(region, d, rng, strict=True)
     top = float(height) * 1.05 + 0.01

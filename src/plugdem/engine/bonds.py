@@ -101,10 +101,14 @@ class BondSet:
     def __init__(self):
         self.bi = np.zeros(0, dtype=np.int64)   # slot of the first particle (smaller)
         self.bj = np.zeros(0, dtype=np.int32)
-        self.params = np.zeros((0, BL.N_BOND_PARAMS))
+        # parameters: one row per distinct BondSpec (``spec_table``, disk radius column
+        # unused) and per bond its row and its disk radius, so the contact pass reads
+        # 12 bytes of parameters per bond instead of a full row
+        self.spec_table = np.zeros((0, BL.N_BOND_PARAMS))
+        self.spec = np.zeros(0, dtype=np.int32)
+        self.radius = np.zeros(0)
         self.state = np.zeros((0, BL.N_BOND_STATE))
         self.status = np.zeros(0, dtype=np.int8)
-        self.event = np.zeros((0, 7))
         self.ever = np.zeros(0, dtype=np.int64)  # sorted keys of pairs ever bonded
         self.breaks: list[BondBreak] = []
         self._history: list[tuple[float, int, int]] = []
@@ -121,6 +125,31 @@ class BondSet:
     @property
     def n_broken(self) -> int:
         return len(self.breaks)
+
+    @property
+    def params(self) -> np.ndarray:
+        """Per-bond parameter rows (columns ``bondlaw.B_*``), assembled on request and
+        read-only: change ``spec_table`` (one row per BondSpec) or ``radius`` instead."""
+        p = self.spec_table[self.spec]
+        p[:, BL.B_RADIUS] = self.radius
+        p.flags.writeable = False
+        return p
+
+    def _spec_rows(self, rows: np.ndarray) -> np.ndarray:
+        """Row of ``spec_table`` of each parameter row (ignoring the disk radius),
+        adding the rows not seen before."""
+        key = rows.copy()
+        key[:, BL.B_RADIUS] = 0.0
+        uniq, inv = np.unique(key, axis=0, return_inverse=True)
+        where = np.empty(len(uniq), dtype=np.int32)
+        for u, row in enumerate(uniq):
+            hit = np.flatnonzero(np.all(self.spec_table == row, axis=1))
+            if hit.size:
+                where[u] = hit[0]
+            else:
+                self.spec_table = np.vstack([self.spec_table, row])
+                where[u] = len(self.spec_table) - 1
+        return where[np.asarray(inv).ravel()]
 
     def history(self) -> dict[str, np.ndarray]:
         """Bond counts over time: time (s), intact, broken (cumulative)."""
@@ -141,10 +170,11 @@ class BondSet:
         lo, hi = np.minimum(a, b), np.maximum(a, b)
         self.bi = np.concatenate([self.bi, lo])
         self.bj = np.concatenate([self.bj, hi.astype(np.int32)])
-        self.params = np.concatenate([self.params, np.asarray(rows)[idx]])
+        rows = np.asarray(rows, dtype=float)[idx]
+        self.spec = np.concatenate([self.spec, self._spec_rows(rows)])
+        self.radius = np.concatenate([self.radius, rows[:, BL.B_RADIUS]])
         self.state = np.concatenate([self.state, np.zeros((idx.size, BL.N_BOND_STATE))])
         self.status = np.concatenate([self.status, np.ones(idx.size, dtype=np.int8)])
-        self.event = np.concatenate([self.event, np.zeros((idx.size, 7))])
         self.ever = np.union1d(self.ever, keys[fresh])
         self.created += int(idx.size)
         return int(idx.size)
@@ -170,10 +200,10 @@ class BondSet:
     def _take(self, idx):
         self.bi = self.bi[idx]
         self.bj = self.bj[idx]
-        self.params = np.ascontiguousarray(self.params[idx])
+        self.spec = self.spec[idx]
+        self.radius = self.radius[idx]
         self.state = np.ascontiguousarray(self.state[idx])
         self.status = self.status[idx]
-        self.event = np.ascontiguousarray(self.event[idx])
 
     def index_into_list(self, n_particles: int, row_ptr: np.ndarray,
                         nbr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -215,7 +245,7 @@ class BondSet:
         new = np.flatnonzero(self.status == self.STATUS_BROKEN_NEW)
         out = []
         for b in new:
-            ev = self.event[b]
+            ev = self.state[b]  # a bond broken this step holds its event in its state row
             out.append(BondBreak(time_s=time0 + ev[0] * dt, step=int(ev[0]),
                                  id_a=int(ids[self.bi[b]]), id_b=int(ids[self.bj[b]]),
                                  mode=MODE_NAMES.get(int(ev[1]), "unknown"),
@@ -238,11 +268,12 @@ class BondSet:
         st = self.state[sel]
         sig = np.empty(sel.size)
         tau = np.empty(sel.size)
+        p = self.params
         for k, b in enumerate(sel):
             s = self.state[b]
-            sig[k], tau[k] = BL.bond_stresses(*s, *n[k], self.params[b, BL.B_RADIUS],
-                                              self.params[b, BL.B_STRESS_ABS] != 0.0)
-        return {"id_a": ids[i], "id_b": ids[j], "disk_radius": self.params[sel, BL.B_RADIUS],
+            sig[k], tau[k] = BL.bond_stresses(*s, *n[k], p[b, BL.B_RADIUS],
+                                              p[b, BL.B_STRESS_ABS] != 0.0)
+        return {"id_a": ids[i], "id_b": ids[j], "disk_radius": self.radius[sel],
                 "normal_force": np.einsum("ij,ij->i", st[:, 0:3], n),
                 "shear_force": np.linalg.norm(st[:, 3:6], axis=1),
                 "twisting_moment": np.linalg.norm(st[:, 6:9], axis=1),
@@ -288,16 +319,22 @@ class BondSet:
                 "history": self._history}
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {"bi": self.bi, "bj": self.bj, "params": self.params, "state": self.state,
-                "status": self.status, "event": self.event, "ever": self.ever,
+        return {"bi": self.bi, "bj": self.bj, "spec_table": self.spec_table, "spec": self.spec,
+                "radius": self.radius, "state": self.state, "status": self.status,
+                "ever": self.ever,
                 "pair_bond": self.pair_bond}
 
     @classmethod
     def from_saved(cls, config: dict, arrays: dict[str, np.ndarray]) -> BondSet:
         b = cls()
-        for k in ("bi", "bj", "params", "state", "status", "event", "ever", "pair_bond"):
+        for k in ("bi", "bj", "spec_table", "spec", "radius", "state", "status", "ever",
+                  "pair_bond"):
             if k in arrays:
                 setattr(b, k, np.array(arrays[k]))
+        if "params" in arrays:  # written when each bond kept a full parameter row
+            rows = np.asarray(arrays["params"], dtype=float).reshape(-1, BL.N_BOND_PARAMS)
+            b.spec = b._spec_rows(rows)
+            b.radius = rows[:, BL.B_RADIUS].copy()
         b.created = int(config["created"])
         b.breaks = [BondBreak(**{**d, "position_m": tuple(d["position_m"])})
                     for d in config["breaks"]]

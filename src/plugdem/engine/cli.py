@@ -95,12 +95,18 @@ def bench(
     scaling: bool = typer.Option(False, help="also run 1/4, 1× and 4× the pack (tiled)"),
     bonded: bool = typer.Option(False, help="also time the pack with every touching pair "
                                 "bonded (broccoli substrate bonds), beside the unbonded one"),
+    bond_scale: float = typer.Option(1.0, min=1.0, max=1.5,
+                                     help="contact-radius scale deciding which pairs bond "
+                                     "(1.0: the touching pairs; 1.05: also gaps < 5 % of R)"),
     compile_: bool = typer.Option(False, "--compile", help="also time a cold-cache compile"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON object"),
 ) -> None:
     """Time the settled ``pack`` bed: particle-steps per second, rebuilds, memory.
 
-    Example: ``plugdem bench pack --steps 2000 --repeats 3 --json``
+    The cases asked for (planes, mesh, bonded) are timed side by side: their repeats
+    alternate, so ratios between them hold on a shared, noisy machine.
+
+    Example: ``plugdem bench pack --steps 2000 --repeats 3 --walls both --bonded --json``
     """
     from plugdem import benchmarking as B
 
@@ -115,18 +121,16 @@ def bench(
         out["compile"] = B.compile_time()
     pack = B.settled_pack(particles, progress=not as_json)
     kinds = ["planes", "mesh"] if walls == "both" else [walls]
-    for kind in kinds:
-        out[kind] = B.time_case(pack["positions"], pack["radii"], steps=steps, repeats=repeats,
-                                threads=threads, walls=kind, mesh_edge=B.MESH_EDGE)
+    if bonded and "planes" not in kinds:
+        kinds.insert(0, "planes")
+    cases = {k: {"walls": k, "mesh_edge": B.MESH_EDGE} for k in kinds}
     if bonded:
-        if "planes" not in out:
-            out["planes"] = B.time_case(pack["positions"], pack["radii"], steps=steps,
-                                        repeats=repeats, threads=threads, walls="planes")
-            kinds.insert(0, "planes")
-        out["bonded"] = B.time_case(pack["positions"], pack["radii"], steps=steps,
-                                    repeats=repeats, threads=threads, walls="planes",
-                                    bonded=True)
+        cases["bonded"] = {"walls": "planes", "bonded": True, "bond_scale": bond_scale}
         kinds.append("bonded")
+    out.update(B.time_cases(pack["positions"], pack["radii"], cases, steps=steps,
+                            repeats=repeats, threads=threads))
+    if bonded:
+        out["bonded_contact_scale"] = bond_scale
         out["bonded_throughput_ratio"] = (out["bonded"]["particle_steps_per_s_median"]
                                           / out["planes"]["particle_steps_per_s_median"])
     if "planes" in out and "mesh" in out:

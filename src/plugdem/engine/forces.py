@@ -28,7 +28,7 @@ def contact_pass(
     wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate, wdist0,
     prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
     wall_disp, x_ref,
-    pair_bond, Rc, bparams, bstate, bstatus, bevent, step,
+    pair_bond, Rc, bspec_table, bspec, bradius, bstate, bstatus, step,
     table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
 ):
     n = x.shape[0]
@@ -176,7 +176,8 @@ def contact_pass(
             if bonded:
                 # the bond law (module bondlaw; written out here, where the pair's
                 # geometry is at hand: a call would cost more than the law itself)
-                if bparams[b, BL.B_ROT_WEIGHTED] != 0.0:
+                sp = bspec[b]
+                if bspec_table[sp, BL.B_ROT_WEIGHTED] != 0.0:
                     wx = (ri * wi0 - rj * w[j, 0]) * inv_d
                     wy = (ri * wi1 - rj * w[j, 1]) * inv_d
                     wz = (ri * wi2 - rj * w[j, 2]) * inv_d
@@ -186,11 +187,11 @@ def contact_pass(
                     wz = wi2 - w[j, 2]
                 un = ux * nx + uy * ny + uz * nz
                 wn = wx * nx + wy * ny + wz * nz
-                r_b = bparams[b, BL.B_RADIUS]
+                r_b = bradius[b]
                 area = math.pi * r_b * r_b
                 j_polar = 0.5 * area * r_b * r_b
-                s_n = bparams[b, BL.B_SN]
-                s_t = bparams[b, BL.B_ST]
+                s_n = bspec_table[sp, BL.B_SN]
+                s_t = bspec_table[sp, BL.B_ST]
                 kn = s_n * area * dt
                 kt = s_t * area * dt
                 ktw = s_t * j_polar * dt
@@ -216,27 +217,27 @@ def contact_pass(
                 # failure (σ positive in tension: the force on i points towards j)
                 inv_area = 1.0 / area
                 r_over_j = 2.0 * inv_area / r_b  # R_B / J
-                sig_n = (abs(fn) if bparams[b, BL.B_STRESS_ABS] != 0.0 else fn) * inv_area
+                sig_n = (abs(fn) if bspec_table[sp, BL.B_STRESS_ABS] != 0.0 else fn) * inv_area
                 mt = math.sqrt(mtx * mtx + mty * mty + mtz * mtz)
                 ft = math.sqrt(bftx * bftx + bfty * bfty + bftz * bftz)
                 sig = sig_n + 2.0 * mt * r_over_j
                 tau = ft * inv_area + abs(mn) * r_over_j
                 mode = 0
-                if sig > bparams[b, BL.B_SIGMA_C]:
+                if sig > bspec_table[sp, BL.B_SIGMA_C]:
                     mode = BL.MODE_TENSION
-                elif tau > bparams[b, BL.B_TAU_C]:
+                elif tau > bspec_table[sp, BL.B_TAU_C]:
                     mode = BL.MODE_SHEAR
-                elif bparams[b, BL.B_BREAK_ON_LOSS] != 0.0 and dist > Rc[i] + Rc[j]:
+                elif bspec_table[sp, BL.B_BREAK_ON_LOSS] != 0.0 and dist > Rc[i] + Rc[j]:
                     mode = BL.MODE_SEPARATION
-                if mode != 0:  # broken now: no load, logged by the caller
+                if mode != 0:  # broken now: no load; its state row holds the event
                     bstatus[b] = 0
-                    bevent[b, 0] = step
-                    bevent[b, 1] = mode
-                    bevent[b, 2] = sig
-                    bevent[b, 3] = tau
-                    bevent[b, 4] = xi0 + ai * nx
-                    bevent[b, 5] = xi1 + ai * ny
-                    bevent[b, 6] = xi2 + ai * nz
+                    bstate[b, 0] = step
+                    bstate[b, 1] = mode
+                    bstate[b, 2] = sig
+                    bstate[b, 3] = tau
+                    bstate[b, 4] = xi0 + ai * nx
+                    bstate[b, 5] = xi1 + ai * ny
+                    bstate[b, 6] = xi2 + ai * nz
                 else:
                     bstate[b, 0] = fn * nx
                     bstate[b, 1] = fn * ny
@@ -256,7 +257,7 @@ def contact_pass(
                     qx = mn * nx + mtx
                     qy = mn * ny + mty
                     qz = mn * nz + mtz
-                    zeta = bparams[b, BL.B_DAMPING]
+                    zeta = bspec_table[sp, BL.B_DAMPING]
                     if zeta > 0.0:  # the optional bond dashpot (not stored)
                         utx = ux - un * nx
                         uty = uy - un * ny

@@ -273,7 +273,7 @@ def advance(
     wall_rot,
     wall_vel, wall_omega, wall_moving, wall_prim_start, wall_extent, wall_disp, wall_f, wall_t,
     # bonds
-    Rc, pair_bond, bparams, bstate, bstatus, bevent,
+    Rc, pair_bond, bspec_table, bspec, bradius, bstate, bstatus,
     # physics
     table, gravity, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
     # control
@@ -290,7 +290,7 @@ def advance(
             row_ptr, nbr, hist, rhist, pf, pt, pr, pact,
             wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate, wdist0,
             prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
-            wall_disp, x_ref, pair_bond, Rc, bparams, bstate, bstatus, bevent, step_no,
+            wall_disp, x_ref, pair_bond, Rc, bspec_table, bspec, bradius, bstate, bstatus, step_no,
             table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
         )
         sum_wall_loads(wprim, wforce, wtorque, prim_wall, wall_f, wall_t)
