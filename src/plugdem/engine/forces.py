@@ -350,9 +350,44 @@ def contact_pass(
             else:
                 sstate[q] = 0
         if n_tri > 1:
-            select_mesh_contacts(q0, q1, xi0, xi1, xi2, ri, wprim, prim_types, prim_wall,
-                                 prim_feat, sgeom,
-                                 sstate, whist, wrhist, has_wrhist, merge_cos)
+            # The common case is decided here, without the general selection: a sphere
+            # on one triangle's face near its boundary also touches the neighbour at the
+            # shared edge or vertex, the same feature, which select_mesh_contacts would
+            # drop (faces are taken first). Only when the face contact already carries
+            # history (nothing to inherit) and the two are of one mesh.
+            decided = False
+            if n_tri == 2:
+                qa = -1
+                qb = -1
+                for q in range(q0, q1):
+                    if sstate[q] == 1 and prim_types[wprim[q]] == PRIM_TRI:
+                        if qa < 0:
+                            qa = q
+                        else:
+                            qb = q
+                if sgeom[qb, 7] == 0.0:
+                    qa, qb = qb, qa
+                pa = wprim[qa]
+                pb = wprim[qb]
+                rb = int(sgeom[qb, 7])
+                if (sgeom[qa, 7] == 0.0 and rb != 0 and prim_wall[pa] == prim_wall[pb]
+                        and (whist[qa, 0] != 0.0 or whist[qa, 1] != 0.0
+                             or whist[qa, 2] != 0.0)):
+                    if rb <= 3:
+                        e = prim_feat[pb, rb - 1]
+                        same = (e == prim_feat[pa, 0] or e == prim_feat[pa, 1]
+                                or e == prim_feat[pa, 2])
+                    else:
+                        vtx = prim_feat[pb, rb - 1]
+                        same = (vtx == prim_feat[pa, 3] or vtx == prim_feat[pa, 4]
+                                or vtx == prim_feat[pa, 5])
+                    if same:
+                        sstate[qb] = 3  # dropped: the face contact stands for it
+                        decided = True
+            if not decided:
+                select_mesh_contacts(q0, q1, xi0, xi1, xi2, ri, wprim, prim_types, prim_wall,
+                                     prim_feat, sgeom,
+                                     sstate, whist, wrhist, has_wrhist, merge_cos)
         for q in range(q0, q1):
             pidx = wprim[q]
             if sstate[q] != 1:
