@@ -116,20 +116,16 @@ def _rss_bytes() -> int:
         return int(fh.read().split()[1]) * resource.getpagesize()
 
 
-def _timed_run(positions, radii, *, steps, warmup, track_memory, threads=None,
-               side_x=PACK_SIDE, side_y=PACK_SIDE, walls="planes", mesh_edge=None, skin=None,
-               rolling_model=None, bonded=False, bond_scale=BONDED_CONTACT_SCALE) -> dict:
-    """One fresh run: build, ``warmup`` steps, then ``steps`` timed steps."""
+def _build(positions, radii, *, warmup, track_memory, threads=None, side_x=PACK_SIDE,
+           side_y=PACK_SIDE, walls="planes", mesh_edge=None, skin=None, rolling_model=None,
+           bonded=False, bond_scale=BONDED_CONTACT_SCALE):
+    """A fresh case, run ``warmup`` steps; with its memory (traced peak, RSS growth)."""
     if track_memory:
         rss0 = _rss_bytes()
         tracemalloc.start()
     sim = pack_simulation(positions, radii, side_x, side_y, walls, mesh_edge, skin, threads,
                           rolling_model, bonded, bond_scale)
     sim.run(steps=warmup, progress=False)
-    r0 = sim.rebuild_count
-    t0 = time.perf_counter()
-    sim.run(steps=steps, progress=False)
-    el = time.perf_counter() - t0
     mem = None
     if track_memory:
         _, peak = tracemalloc.get_traced_memory()
@@ -138,10 +134,7 @@ def _timed_run(positions, radii, *, steps, warmup, track_memory, threads=None,
         mem = {"traced_peak_bytes": peak, "traced_peak_bytes_per_particle": peak / len(radii),
                "rss_growth_bytes": rss1 - rss0,
                "rss_growth_bytes_per_particle": (rss1 - rss0) / len(radii)}
-    return {"seconds": el, "particle_steps_per_s": len(radii) * steps / el,
-            "rebuilds": sim.rebuild_count - r0, "pairs_listed": sim.n_pairs_listed,
-            "contacts": len(sim.contact_pairs()["overlap"]),
-            "bonds": int(sim.bonds.n_intact()), "memory": mem}
+    return sim, mem
 
 
 def _summary(runs: list[dict], n_particles: int, steps: int, threads, walls: str) -> dict:
@@ -164,15 +157,42 @@ def time_case(positions, radii, *, steps=5000, warmup=500, repeats=3, threads=No
 
 
 def time_cases(positions, radii, cases: dict[str, dict], *, steps=5000, warmup=500,
-               repeats=3, threads=None) -> dict[str, dict]:
-    """Several cases timed side by side: the repeats alternate between the cases (one
-    run of each in turn), so a slow spell of a shared machine falls on all of them and
-    their ratios stay meaningful. Memory is traced in each case's first run."""
+               repeats=3, threads=None, chunk=250) -> dict[str, dict]:
+    """Several cases timed side by side. Each repeat builds every case afresh, then runs
+    them in turns of ``chunk`` steps until each has run ``steps``, timing each turn: a
+    slow spell of a shared machine (they last seconds) then falls on all the cases alike
+    and the ratios between them hold. Memory is traced while each case is built and
+    warmed up in the first repeat, after the kernels were loaded by a small run."""
+    if repeats < 1 or steps < 1 or chunk < 1:
+        raise ValueError(f"repeats, steps and chunk must be ≥ 1, got {repeats}, {steps}, "
+                         f"{chunk}")
+    for case in cases.values():  # load (or compile) every kernel the cases use
+        small = np.arange(min(len(radii), 500))
+        sim = pack_simulation(positions[small], radii[small], threads=threads,
+                              **{k: v for k, v in case.items() if k not in ("side_x", "side_y")})
+        sim.run(steps=5, progress=False)
     runs: dict[str, list] = {name: [] for name in cases}
     for rep in range(repeats):
-        for name, case in cases.items():
-            runs[name].append(_timed_run(positions, radii, steps=steps, warmup=warmup,
-                                         track_memory=rep == 0, threads=threads, **case))
+        built = {name: _build(positions, radii, warmup=warmup, track_memory=rep == 0,
+                              threads=threads, **case) for name, case in cases.items()}
+        spent = dict.fromkeys(cases, 0.0)
+        r0 = {name: sim.rebuild_count for name, (sim, _) in built.items()}
+        done = 0
+        while done < steps:
+            k = min(chunk, steps - done)
+            for name, (sim, _) in built.items():
+                t0 = time.perf_counter()
+                sim.run(steps=k, progress=False)
+                spent[name] += time.perf_counter() - t0
+            done += k
+        for name, (sim, mem) in built.items():
+            runs[name].append({"seconds": spent[name],
+                               "particle_steps_per_s": len(radii) * steps / spent[name],
+                               "rebuilds": sim.rebuild_count - r0[name],
+                               "pairs_listed": sim.n_pairs_listed,
+                               "contacts": len(sim.contact_pairs()["overlap"]),
+                               "bonds": int(sim.bonds.n_intact()), "memory": mem})
+        del built
     return {name: _summary(runs[name], len(radii), steps, threads,
                            cases[name].get("walls", "planes")) for name in cases}
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from plugdem.cli import app
@@ -23,10 +24,13 @@ def test_bench_pack_reports_mesh_and_bonded_ratios(tmp_path, monkeypatch):
     assert out["bonded_contact_scale"] == 1.0
     assert out["bonded"]["bonds"] > 0 and out["planes"]["bonds"] == 0
     assert out["bonded"]["bonds"] <= out["bonded"]["pairs_listed"]
-    assert out["mesh_cost_ratio"] == (out["planes"]["particle_steps_per_s_median"]
-                                      / out["mesh"]["particle_steps_per_s_median"])
-    assert out["bonded_throughput_ratio"] == (out["bonded"]["particle_steps_per_s_median"]
-                                              / out["planes"]["particle_steps_per_s_median"])
+    # ratios: the median over the repeats, each repeat's cases timed side by side
+    p, m, b = (out[k]["particle_steps_per_s_runs"] for k in ("planes", "mesh", "bonded"))
+    assert out["mesh_cost_ratio_runs"] == [x / y for x, y in zip(p, m, strict=True)]
+    assert out["bonded_throughput_ratio_runs"] == [y / x for x, y in zip(p, b, strict=True)]
+    assert out["mesh_cost_ratio"] == pytest.approx(sum(out["mesh_cost_ratio_runs"]) / 2)
+    assert out["bonded_throughput_ratio"] == pytest.approx(
+        sum(out["bonded_throughput_ratio_runs"]) / 2)
 
 
 def test_bench_rejects_bad_walls(tmp_path, monkeypatch):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import statistics
 import time
 
 import typer
@@ -129,13 +130,18 @@ def bench(
         kinds.append("bonded")
     out.update(B.time_cases(pack["positions"], pack["radii"], cases, steps=steps,
                             repeats=repeats, threads=threads))
+    def per_repeat(a: str, b: str) -> list[float]:
+        return [x / y for x, y in zip(out[a]["particle_steps_per_s_runs"],
+                                      out[b]["particle_steps_per_s_runs"], strict=True)]
+
+    # ratios: the median of the repeats' ratios (each repeat times its cases side by side)
     if bonded:
         out["bonded_contact_scale"] = bond_scale
-        out["bonded_throughput_ratio"] = (out["bonded"]["particle_steps_per_s_median"]
-                                          / out["planes"]["particle_steps_per_s_median"])
+        out["bonded_throughput_ratio_runs"] = per_repeat("bonded", "planes")
+        out["bonded_throughput_ratio"] = statistics.median(out["bonded_throughput_ratio_runs"])
     if "planes" in out and "mesh" in out:
-        out["mesh_cost_ratio"] = (out["planes"]["particle_steps_per_s_median"]
-                                  / out["mesh"]["particle_steps_per_s_median"])
+        out["mesh_cost_ratio_runs"] = per_repeat("planes", "mesh")
+        out["mesh_cost_ratio"] = statistics.median(out["mesh_cost_ratio_runs"])
     if scaling:
         sc = []
         for label, p in (("quarter", B.quarter_pack(pack)), ("tiled_2x2", B.tile_pack(pack, 2, 2))):
@@ -161,9 +167,13 @@ def bench(
                   f"{r['memory']['traced_peak_bytes_per_particle']:.0f} / "
                   f"{r['memory']['rss_growth_bytes_per_particle']:.0f} B per particle")]
     if "mesh_cost_ratio" in out:
-        rows.append(("mesh / planes cost per step", f"{out['mesh_cost_ratio']:.3f}"))
+        rows.append(("mesh / planes cost per step (median; repeats)",
+                     f"{out['mesh_cost_ratio']:.3f}; "
+                     + ", ".join(f"{v:.3f}" for v in out["mesh_cost_ratio_runs"])))
     if "bonded_throughput_ratio" in out:
-        rows.append(("bonded / unbonded throughput", f"{out['bonded_throughput_ratio']:.3f}"))
+        rows.append(("bonded / unbonded throughput (median; repeats)",
+                     f"{out['bonded_throughput_ratio']:.3f}; "
+                     + ", ".join(f"{v:.3f}" for v in out["bonded_throughput_ratio_runs"])))
     for r in out.get("scaling", []):
         rows.append((f"scaling {r['label']} ({r['particles']} particles)",
                      f"{r['particle_steps_per_s_median'] / 1e6:.2f} M particle-steps/s"))
