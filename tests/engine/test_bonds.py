@@ -293,3 +293,31 @@ def test_checkpoint_round_trip_with_bonds(tmp_path):
     assert np.array_equal(a.particles.positions, c.particles.positions)
     assert [x.__dict__ for x in a.bonds.breaks] == [x.__dict__ for x in c.bonds.breaks]
     assert np.array_equal(a.bond_loads()["tau_max"], c.bond_loads()["tau_max"])
+
+
+def test_checkpoint_in_the_earlier_bond_layout_still_loads(tmp_path):
+    """A checkpoint written when each bond kept a full parameter row and no list slot
+    (before 18 Dec 2026) loads: the parameters are regrouped by BondSpec and the bonds
+    re-indexed into the neighbour list at a rebuild, so the run goes on (equal to the
+    uninterrupted run up to round-off from the extra rebuild)."""
+    a = bonded_box()
+    a.run(steps=300)
+    b = bonded_box()
+    b.run(steps=150)
+    path = b.save(tmp_path / "new.npz")
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    params = b.bonds.params.copy()
+    for k in ("bonds/pair_bond", "bonds/spec", "bonds/spec_table", "bonds/radius"):
+        del arrays[k]
+    arrays["bonds/params"] = params
+    arrays["bonds/event"] = np.zeros((len(params), 7))
+    old = tmp_path / "old.npz"
+    np.savez(old, **arrays)
+    c = Simulation.load(old)
+    np.testing.assert_array_equal(c.bonds.params, params)
+    assert len(c.bonds.spec_table) == len(np.unique(params[:, [0, 1, 2, 3, 5, 6, 7, 8]], axis=0))
+    c.run(steps=150)
+    np.testing.assert_allclose(c.particles.positions, a.particles.positions, rtol=0,
+                               atol=1e-12)
+    assert c.bonds.n_intact() == a.bonds.n_intact()
