@@ -3,9 +3,10 @@
 Bonds live in their own arrays, one row per bond, stored in the order of their pairs'
 slots in the neighbour list: the contact pass evaluates each bond with its pair and
 hands the second particle's share to the reduction through the pair's slot, so bonds
-need no pass, no buffers and no atomics of their own. Each bond carries its own parameters
-(copied from the material pair's :class:`plugdem.BondSpec` at creation) and its state
-(the four load vectors on the first particle). A pair is bonded at most once, ever;
+need no pass, no buffers and no atomics of their own. Each bond refers to its
+:class:`plugdem.BondSpec`'s row of parameters (copied at creation into ``spec_table``)
+and carries its disk radius and its state (the four load vectors on its first particle,
+the owner of its list row). A pair is bonded at most once, ever;
 a broken bond is logged (time, place, mode, stresses) and dropped at the next rebuild.
 """
 
@@ -99,7 +100,7 @@ class BondSet:
     STATUS_INTACT, STATUS_BROKEN_NEW, STATUS_BROKEN_LOGGED = 1, 0, -1
 
     def __init__(self):
-        self.bi = np.zeros(0, dtype=np.int64)   # slot of the first particle (smaller)
+        self.bi = np.zeros(0, dtype=np.int64)   # slot of the first particle (row owner)
         self.bj = np.zeros(0, dtype=np.int32)
         # parameters: one row per distinct BondSpec (``spec_table``, disk radius column
         # unused) and per bond its row and its disk radius, so the contact pass reads
@@ -192,10 +193,9 @@ class BondSet:
         keep = ~gone
         a, b = a[keep], b[keep]
         self._take(np.flatnonzero(keep))
-        swap = a > b
-        self.state[swap] *= -1.0
-        self.bi = np.where(swap, b, a).astype(np.int64)
-        self.bj = np.where(swap, a, b).astype(np.int32)
+        # the orientation is kept; index_into_list turns each bond to its list owner
+        self.bi = a.astype(np.int64)
+        self.bj = b.astype(np.int32)
 
     def _take(self, idx):
         self.bi = self.bi[idx]
