@@ -203,3 +203,32 @@ def test_spheres_drain_from_a_triangulated_funnel():
     z = sim.particles.positions[:, 2] if len(sim.particles) else np.zeros(0)
     below = int(np.sum(z < 0.0)) + len(sim.removed_ids)
     assert below == 30, f"only {below} of 30 spheres passed the outlet"
+
+
+def test_checkpoint_without_the_newer_slot_arrays_restarts_bit_for_bit(tmp_path):
+    """A checkpoint written before wall slots kept their rebuild distance and list slots
+    their bond (before 18 Dec 2026) restarts exactly: the missing arrays are filled so
+    that the triangle shortcut stays off until the next rebuild and no pair is bonded."""
+    from plugdem.engine.motion import Translate
+
+    def make():
+        _, sim = pair_of_sims(lambda s: s.add_particles(
+            [[0.0012, 0.0031, R * 0.999], [0.005, 0.005, R * 1.2]], R, "sph",
+            velocities=[[0.2, 0.1, 0.0], [0.0, 0.0, -0.1]]))
+        sim.set_motion("floor", Translate((0, 0, 0.05), start=0.0, distance=1e-4))
+        return sim
+
+    a = make()
+    a.run(steps=4000)
+    b = make()
+    b.run(steps=2000)
+    path = b.save(tmp_path / "new.npz")
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files if k not in ("lists/wdist0", "bonds/pair_bond")}
+    old = tmp_path / "old.npz"
+    np.savez(old, **arrays)
+    c = Simulation.load(old)
+    c.run(steps=2000)
+    np.testing.assert_array_equal(c.particles.positions, a.particles.positions)
+    np.testing.assert_array_equal(c.walls["floor"].history["force"],
+                                  a.walls["floor"].history["force"])

@@ -33,7 +33,9 @@ B_SN, B_ST, B_SIGMA_C, B_TAU_C, B_RADIUS, B_DAMPING, B_ROT_WEIGHTED, B_STRESS_AB
     B_BREAK_ON_LOSS = range(9)
 N_BOND_PARAMS = 9
 
-# per-bond state columns: F_n (0:3), F_t (3:6), M_n (6:9), M_t (9:12) — loads on i
+# per-bond state columns: F_n (0:3), F_t (3:6), M_n (6:9), M_t (9:12) — loads on i;
+# a bond broken this step holds its event there instead: step, mode, σ_max (Pa),
+# τ_max (Pa), bond centre x, y, z (m) in columns 0–6
 N_BOND_STATE = 12
 
 MODE_TENSION, MODE_SHEAR, MODE_SEPARATION = 1, 2, 3

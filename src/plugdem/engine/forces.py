@@ -1,10 +1,18 @@
-"""The contact force pass: one parallel loop over particles, no physics of its own.
+"""The contact force pass: one parallel loop over particles.
 
-Row i of the half list holds the pairs (i, j > i) and the wall primitives near i. For
-each of them the scalar laws of :mod:`plugdem.engine.contacts` give the load on i, kept
-in registers, and the load on the other body, stored per pair (force, torque, and the
+Row i of the half list holds the pairs (i, j) and the wall primitives near i. For each
+of them the scalar laws of :mod:`plugdem.engine.contacts` give the load on i, kept in
+registers, and the load on the other body, stored per pair (force, torque, and the
 scalar ``μ_r F_ne R_j`` of the EDEM rolling model) for the reduction pass. Wall loads
 are stored per wall slot and summed per wall afterwards in a fixed order.
+
+A bonded pair's bond is evaluated here too, with the pair's normal, lever arms and
+contact-point velocity: the incremental law of :mod:`plugdem.engine.bondlaw` (EDEM
+"Hertz-Mindlin with Bonding" after Potyondy & Cundall 2004, spec CONTACT_MODELS §3.4–3.5;
+formulas in that module's docstring) is written out in the loop, because a call to it
+cost more than the law. Its stresses are those of :func:`bondlaw.bond_stresses`
+(σ_max = F_n/A + 2|M_t| R_B/J, τ_max = |F_t|/A + |M_n| R_B/J), computed from the scalars
+at hand.
 """
 
 from __future__ import annotations
@@ -369,21 +377,13 @@ def contact_pass(
                     qa, qb = qb, qa
                 pa = wprim[qa]
                 pb = wprim[qb]
-                rb = int(sgeom[qb, 7])
-                if (sgeom[qa, 7] == 0.0 and rb != 0 and prim_wall[pa] == prim_wall[pb]
+                if (sgeom[qa, 7] == 0.0 and sgeom[qb, 7] != 0.0
+                        and prim_wall[pa] == prim_wall[pb]
                         and (whist[qa, 0] != 0.0 or whist[qa, 1] != 0.0
-                             or whist[qa, 2] != 0.0)):
-                    if rb <= 3:
-                        e = prim_feat[pb, rb - 1]
-                        same = (e == prim_feat[pa, 0] or e == prim_feat[pa, 1]
-                                or e == prim_feat[pa, 2])
-                    else:
-                        vtx = prim_feat[pb, rb - 1]
-                        same = (vtx == prim_feat[pa, 3] or vtx == prim_feat[pa, 4]
-                                or vtx == prim_feat[pa, 5])
-                    if same:
-                        sstate[qb] = 3  # dropped: the face contact stands for it
-                        decided = True
+                             or whist[qa, 2] != 0.0)
+                        and _repeat_kind(qb, qa, wprim, prim_feat, sgeom, merge_cos) == 1):
+                    sstate[qb] = 3  # dropped: the face contact stands for it
+                    decided = True
             if not decided:
                 select_mesh_contacts(q0, q1, xi0, xi1, xi2, ri, wprim, prim_types, prim_wall,
                                      prim_feat, sgeom,

@@ -868,8 +868,6 @@ class Simulation:
             if not self._lists_valid:
                 self._rebuild()
             st, L, B = self._state, self._lists, self._bonds
-            if B.pair_bond.shape[0] != L["nbr"].shape[0]:  # no bonds indexed yet
-                B.pair_bond = np.full(L["nbr"].shape[0], -1, dtype=np.int32)
             k, status, culprit = I.advance(
                 n_steps - done,
                 st.x, st.v, st.w, st.f, st.t, st.roll_s, st.radius, st.mass, st.inv_mass,

@@ -176,10 +176,13 @@ def load_checkpoint(path: str | os.PathLike):
 
     barrays = {k.split("/", 1)[1]: z[k] for k in files if k.startswith("bonds/")}
     sim._bonds = BondSet.from_saved(config["bonds"], barrays)
-    if len(sim._bonds) and "pair_bond" not in barrays:
-        # written before bonds were evaluated with their list pairs: index them afresh
-        # (a rebuild before the next step; the contact history is carried over)
-        sim._lists_valid = False
+    if "pair_bond" not in barrays and "nbr" in sim._lists:
+        # written before bonds were evaluated with their list pairs: no pair is bonded
+        # in the saved list; bonds, if any, are indexed afresh at a rebuild before the
+        # next step (the contact history is carried over)
+        sim._bonds.pair_bond = np.full(len(sim._lists["nbr"]), -1, dtype=np.int32)
+        if len(sim._bonds):
+            sim._lists_valid = False
     sim._bond_time = config.get("bond_time")
     if "rng_state" in config:
         sim.rng = np.random.default_rng()
