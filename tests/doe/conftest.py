@@ -8,30 +8,30 @@ import numpy as np
 import pandas as pd
 import pytest
 
-# /work/main/tests/doe/conftest.py → parents[2] is the repository; shared sits beside it
-SHARED_PAPER = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "paper"
-PACKAGED_PAPER = Path(__file__).resolve().parents[2] / "src" / "plugdem" / "data" / "paper"
+REPO_ROOT = Path(__file__).resolve().parents[2]
+#: the study's tables as the package ships them (the only copy the tests read)
+PACKAGED_PAPER = REPO_ROOT / "src" / "plugdem" / "data" / "paper"
+#: SHA-256 of the published tables (as distributed with the study's data), one per file
+PAPER_CHECKSUMS = REPO_ROOT / "tests" / "data" / "paper_tables.sha256"
 
 REPOSE_FACTORS = ["X1_restitution", "X2_static_friction", "X3_rolling_friction"]
 REPOSE_RESPONSE = "angle_of_repose_deg"
 
 
 @pytest.fixture(scope="session")
-def shared_paper_dir() -> Path:
-    """The shared copy of the study's tables; tests that need it skip if it is absent."""
-    path = SHARED_PAPER.resolve()
-    if not (path / "table12_repose_ccd.csv").is_file():
-        pytest.skip(f"shared paper data not found at {path}")
-    return path
+def paper_checksums() -> dict[str, str]:
+    """``{file name: sha256}`` of the published tables."""
+    out = {}
+    for line in PAPER_CHECKSUMS.read_text().splitlines():
+        digest, name = line.split()
+        out[name] = digest
+    return out
 
 
 @pytest.fixture(scope="session")
 def paper_dir() -> Path:
-    """The study's tables: the shared copy if present, else the one shipped in the package."""
-    for path in (SHARED_PAPER.resolve(), PACKAGED_PAPER):
-        if (path / "table12_repose_ccd.csv").is_file():
-            return path
-    pytest.skip("no copy of the paper's tables found")
+    """The study's tables shipped in the package."""
+    return PACKAGED_PAPER
 
 
 @pytest.fixture()

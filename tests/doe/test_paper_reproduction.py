@@ -111,10 +111,14 @@ def test_target_45_19_is_reachable_inside_the_cube(fitted):
     assert lo < 45.19 < hi
 
 
-def test_packaged_copies_match_shared_data(shared_paper_dir):
-    for name in ("table09", "table10", "table12", "table14", "table16"):
+def test_packaged_copies_are_the_published_tables(paper_checksums):
+    import hashlib
+
+    for name in ("table01", "table02", "table03", "table04", "table09", "table10",
+                 "table12", "table14", "table16"):
         packaged = table_path(name)
-        assert packaged.read_bytes() == (shared_paper_dir / packaged.name).read_bytes()
+        digest = hashlib.sha256(packaged.read_bytes()).hexdigest()
+        assert digest == paper_checksums[packaged.name], packaged.name
 
 
 def test_repose_ccd_correction_is_explicit():

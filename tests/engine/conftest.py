@@ -35,13 +35,13 @@ from plugdem.engine.integrate import hertz_time
 from plugdem.materials import effective_shear_modulus, effective_youngs_modulus
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-SHARED_DATA = REPO_ROOT.parent / "shared" / "data"
-CHUNG_OOI_JSON = SHARED_DATA / "chung_ooi_reference.json"
+#: the published Chung & Ooi values, carried by the repository (never read from outside it)
+CHUNG_OOI_JSON = REPO_ROOT / "tests" / "data" / "chung_ooi_reference.json"
 
 #: factor on the Young's modulus of a "rigid" wall or immovable sphere (Yade, Kratos)
 RIGID_FACTOR = 1000.0
 
-#: Chung & Ooi (2011) materials (E Pa, ν, ρ kg/m³), spec §5.1; used when no JSON is present
+#: Chung & Ooi (2011) materials (E Pa, ν, ρ kg/m³), spec §5.1
 CHUNG_OOI_MATERIALS = {
     "glass": (4.8e10, 0.20, 2800),
     "limestone": (2.0e10, 0.25, 2500),
@@ -59,9 +59,7 @@ CHUNG_OOI_MATERIALS = {
 
 @pytest.fixture(scope="session")
 def chung_ooi_ref() -> dict:
-    """The Chung & Ooi reference values and digitised curves (skips when absent)."""
-    if not CHUNG_OOI_JSON.is_file():
-        pytest.skip(f"Chung & Ooi reference data not found at {CHUNG_OOI_JSON}")
+    """The Chung & Ooi reference values and digitised curves (tests/data: always present)."""
     return json.loads(CHUNG_OOI_JSON.read_text())
 
 

@@ -3,8 +3,8 @@
 
 Y.C. Chung, J.Y. Ooi, "Benchmark tests for verifying discrete element modelling codes at
 particle impact level", Granular Matter 13 (2011) 643–656, doi:10.1007/s10035-011-0277-0.
-Reference values and digitised curves come from ``shared/data/chung_ooi_reference.json``
-(the tests skip when it is absent).
+Reference values and digitised curves come from ``tests/data/chung_ooi_reference.json``
+(the published values, carried by the repository).
 
 Set-up choices (see ``conftest.py``):
 

@@ -12,6 +12,10 @@ from pathlib import Path
 PAPER_DIR = Path(__file__).resolve().parents[1] / "data" / "paper"
 
 TABLES = {
+    "table01": "table01_substrate_psd_measured.csv",
+    "table02": "table02_repose_and_sliding_measured.csv",
+    "table03": "table03_direct_shear_measured.csv",
+    "table04": "table04_substrate_psd_simulated.csv",
     "table09": "table09_root_plackett_burman_effects.csv",
     "table10": "table10_root_steepest_ascent.csv",
     "table12": "table12_repose_ccd.csv",
