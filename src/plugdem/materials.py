@@ -15,8 +15,10 @@ Formulas follow ``spec/CONTACT_MODELS.md`` (EDEM-compatible Hertz-Mindlin):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Literal
 
+import annotated_types
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 RollingModel = Literal["edem_standard", "cdt", "epsd", "none"]
@@ -25,8 +27,82 @@ RollingModel = Literal["edem_standard", "cdt", "epsd", "none"]
 ROLLING_MODEL_CODES: dict[str, int] = {"none": 0, "edem_standard": 1, "cdt": 2, "epsd": 3}
 
 
+def _finite(x) -> bool:
+    """A real number (not a bool) that is neither inf nor nan."""
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The values a parameter may take: ``low`` to ``high``, each end open or closed.
+
+    The physical bounds of the records' fields are their pydantic ``Field`` metadata
+    (``gt``/``ge``/``lt``/``le``), read by :func:`field_bounds`; everything else (the
+    plan's default factor bounds, ``--set``, ``presets.apply_params``) derives from it.
+
+    Example:
+        >>> b = field_bounds(Material, "poisson")
+        >>> str(b), 0.3 in b, 0.5 in b
+        ('[0, 0.5)', True, False)
+    """
+
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+
+    def __contains__(self, value: object) -> bool:
+        if not _finite(value):
+            return False
+        v = float(value)  # type: ignore[arg-type]
+        above = v > self.low if self.low_open else v >= self.low
+        below = v < self.high if self.high_open else v <= self.high
+        return above and below
+
+    def contains_range(self, low: float, high: float) -> bool:
+        """Whether the closed interval [low, high] lies within these bounds."""
+        return low in self and high in self
+
+    def as_tuple(self) -> tuple[float, float]:
+        return (self.low, self.high)
+
+    def __str__(self) -> str:
+        left = "(" if self.low_open or self.low == -math.inf else "["
+        right = ")" if self.high_open or self.high == math.inf else "]"
+        return f"{left}{self.low:g}, {self.high:g}{right}"
+
+
+def field_bounds(record: type[BaseModel], name: str) -> Bounds:
+    """The physical bounds of a record's field, from its ``Field`` metadata."""
+    low, high, low_open, high_open = -math.inf, math.inf, False, False
+    for m in record.model_fields[name].metadata:
+        if isinstance(m, annotated_types.Gt):
+            low, low_open = float(m.gt), True
+        elif isinstance(m, annotated_types.Ge):
+            low, low_open = float(m.ge), False
+        elif isinstance(m, annotated_types.Lt):
+            high, high_open = float(m.lt), True
+        elif isinstance(m, annotated_types.Le):
+            high, high_open = float(m.le), False
+    return Bounds(low, high, low_open, high_open)
+
+
+def numeric_fields(record: type[BaseModel]) -> list[str]:
+    """The record's float fields (the ones a parameter path may set), in order."""
+    out = []
+    for name, info in record.model_fields.items():
+        ann = info.annotation
+        args = getattr(ann, "__args__", ()) if ann is not float else (float,)
+        if ann is float or (float in args and all(a in (float, type(None)) for a in args)):
+            out.append(name)
+    return out
+
+
 class _Record(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+    # allow_inf_nan=False: inf and nan are refused by every float field (a ValueError
+    # naming the field), not carried into the kernels as a ZeroDivisionError or NaN state
+    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True,
+                              allow_inf_nan=False)
 
 
 class Material(_Record):
@@ -58,20 +134,20 @@ class Material(_Record):
                 f"material {data.get('name')!r}: give shear_modulus (G, Pa) or youngs_modulus "
                 "(E, Pa); neither was given"
             )
-        if nu is None or not isinstance(nu, int | float):
+        if not _finite(nu) or not 0.0 <= nu < 0.5:
             return data  # the field validator reports the bad Poisson ratio
         data = dict(data)
         if g is not None and e is not None:
-            if not isinstance(g, int | float) or not isinstance(e, int | float):
-                return data
+            if not _finite(g) or not _finite(e):
+                return data  # the field validators report them
             if abs(e - 2.0 * g * (1.0 + nu)) > 1e-9 * abs(e):
                 raise ValueError(
                     f"material {data.get('name')!r}: shear_modulus={g} and youngs_modulus={e} "
                     f"contradict E = 2G(1+ν) with poisson={nu}; give only one of them"
                 )
-        elif g is not None and isinstance(g, int | float):
+        elif g is not None and _finite(g):
             data["youngs_modulus"] = 2.0 * g * (1.0 + nu)
-        elif e is not None and isinstance(e, int | float):
+        elif e is not None and _finite(e):
             data["shear_modulus"] = e / (2.0 * (1.0 + nu))
         return data
 
