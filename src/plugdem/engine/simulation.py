@@ -285,6 +285,7 @@ class Simulation:
             raise ValueError(f"unknown wall {wall!r}; walls: {list(self.walls)}")
         w = self.walls[wall]
         w.motion = motion
+        w._motion_applied = None  # updated at the start of the next run, then every `every`
         if motion is None:
             w.velocity = np.zeros(3)
             w.angular_velocity = np.zeros(3)
@@ -793,7 +794,7 @@ class Simulation:
             while done < steps:
                 chunk = steps - done
                 for period in (every, check_every if until else None, vtk_every if vtk else None,
-                               self._motion_period(), self.wall_record_every, 2000):
+                               *self._motion_periods(), self.wall_record_every, 2000):
                     if period:
                         chunk = min(chunk, period - (self.step_count % period))
                 if self._bond_time is not None:
@@ -804,8 +805,7 @@ class Simulation:
                         self._prepare()
                     else:
                         chunk = min(chunk, due)
-                self._next_chunk_steps = chunk
-                self._apply_motions()
+                self._update_motions()
                 k = self._advance(chunk)
                 done += k
                 bar.update(k)
@@ -829,16 +829,37 @@ class Simulation:
         """Advance exactly ``n`` steps."""
         self.run(steps=n, progress=False)
 
-    def _motion_period(self) -> int | None:
-        periods = [w.motion.every for w in self._wall_list if w.motion is not None]
-        return min(periods) if periods else None
+    def _motion_periods(self) -> list[int]:
+        """Update period (steps) of every attached motion: chunks end at their multiples."""
+        return [max(1, int(w.motion.every)) for w in self._wall_list if w.motion is not None]
 
-    def _apply_motions(self) -> None:
+    def _update_motions(self) -> None:
+        """Update the wall motions due at this step count (and none other).
+
+        A motion is updated at every step count that is a multiple of its ``every`` and,
+        once, at the first chunk after it was attached (so a motion set between runs acts
+        at once). Each update sets the wall's V and Ω for the interval up to the motion's
+        next update; profiles are sampled at that interval's middle
+        (``Motion._mid_time`` reads its length from ``_next_chunk_steps``). Updates thus
+        depend on the step count only, never on how the run is cut into chunks by
+        ``run()`` calls, callbacks, VTK frames, ``until`` checks or checkpoints; the
+        step of each wall's last update is part of the checkpoint.
+        """
+        sc = self.step_count
         changed = False
         for wall in self._wall_list:
-            if wall.motion is not None:
-                wall.motion.apply(wall, self)
-                changed = True
+            motion = wall.motion
+            if motion is None:
+                continue
+            every = max(1, int(motion.every))
+            fresh = wall._motion_applied is not motion
+            if not fresh and (sc % every != 0 or wall._motion_step == sc):
+                continue
+            self._next_chunk_steps = every - sc % every
+            motion.apply(wall, self)
+            wall._motion_applied = motion
+            wall._motion_step = sc
+            changed = True
         if changed:
             self._sync_walls_to_arrays()
 

@@ -206,6 +206,10 @@ class Wall:
         self.force = np.zeros(3)
         self.torque = np.zeros(3)
         self.motion = None  # set by Simulation / motion helpers
+        # the motion last updated and the step count of that update (Simulation decides
+        # from them when the motion is due again; saved in checkpoints)
+        self._motion_applied = None
+        self._motion_step: int | None = None
         self.mesh_faces = None  # for triangle walls: faces into mesh_vertices_ref
         self.mesh_vertices_ref = None
         self._history: dict[str, list] = {k: [] for k in self.HISTORY_KEYS}

@@ -71,7 +71,9 @@ def save_checkpoint(sim, path: str | os.PathLike) -> Path:
         arrays["map_to_list"] = sim._map_to_list
     for k, w in enumerate(sim._wall_list):
         cfg = {"name": w.name, "material": w.material, "kind": w.kind, "motion": None,
-               "history_len": len(w._history["time"])}
+               "history_len": len(w._history["time"]),
+               "motion_applied": w.motion is not None and w._motion_applied is w.motion,
+               "motion_step": w._motion_step}
         for field in ("prim_types", "prim_ref", "center_ref", "center", "rotation", "velocity",
                       "angular_velocity", "force", "torque"):
             arrays[f"walls/{k}/{field}"] = np.asarray(getattr(w, field))
@@ -170,6 +172,10 @@ def load_checkpoint(path: str | os.PathLike):
                 w._history[hk] = [float(a) for a in arr]
         if cfg["motion"] == "pickle":
             w.motion = pickle.loads(z[f"walls/{k}/motion"].tobytes())
+            if cfg.get("motion_applied"):
+                # already updated for the current interval: next update at its step
+                w._motion_applied = w.motion
+            w._motion_step = cfg.get("motion_step")
         sim.walls[w.name] = w
         sim._wall_list.append(w)
     from plugdem.engine.bonds import BondSet
