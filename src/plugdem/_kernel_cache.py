@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-_PACKAGES = ("engine", "build", "geometry")
+_PACKAGES = ("engine", "engine/laws", "build", "geometry")
 
 
 def refresh() -> None:
