@@ -12,8 +12,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 # a path that climbs out of the repository into a sibling "shared" folder
-OUTSIDE = re.compile(r"""(\.\./shared|parents?\[\d\]\s*/\s*["']\.\.["']|parent\s*/\s*["']shared["']"""
-                     r"""|["']\.\.["']\s*/\s*["']shared["'])""")
+OUTSIDE = re.compile(r"""(\.\./shared|parents?\[\d\]\s*/\s*["']\.\.["']"""
+                     r"""|parent\s*/\s*["']shared["']|["']\.\.["']\s*/\s*["']shared["'])""")
 
 
 def _python_files():
