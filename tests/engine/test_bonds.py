@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numba
 import numpy as np
@@ -321,3 +322,105 @@ def test_checkpoint_in_the_earlier_bond_layout_still_loads(tmp_path):
     np.testing.assert_allclose(c.particles.positions, a.particles.positions, rtol=0,
                                atol=1e-12)
     assert c.bonds.n_intact() == a.bonds.n_intact()
+
+
+STIFF = dict(normal_stiffness_per_area=1e11, shear_stiffness_per_area=5e10,
+             critical_normal_stress=1e12, critical_shear_stress=1e12,
+             break_on_contact_loss=False)
+
+
+def _free_pair(dt=None, **sim_kw):
+    sim = Simulation([ROOT], INTER, gravity=(0, 0, 0), dt=dt, domain=((-1, -1, -1), (1, 1, 1)),
+                     bonds={("root", "root"): spec(**STIFF)}, **sim_kw)
+    gap = 1e-5
+    ids = sim.add_particles([[0, 0, 0], [2 * RAD + gap, 0, 0]], RAD, "root",
+                            contact_radii=RAD + gap, velocities=[[-1e-3, 2e-4, 0],
+                                                                 [1e-3, 0, 0]])
+    return sim, ids
+
+
+def _guide(sim):
+    st = sim._state
+    return sim.bonds.stable_dt(st.mass, 1.0 / st.inv_inertia)
+
+
+def _assert_stable(sim, steps=3000):
+    x0 = sim.particles.positions
+    sim.step(steps)
+    x = sim.particles.positions
+    assert np.all(np.isfinite(x)) and sim.bonds.n_intact() == 1
+    # the stiff bond keeps the pair within a micrometre of its rest shape
+    assert np.abs(np.linalg.norm(x[1] - x[0]) - np.linalg.norm(x0[1] - x0[0])) < 1e-6
+
+
+def test_dt_none_takes_the_stiff_bonds_limit():
+    """dt=None with bonds far stiffer than the particles (2/ω_max < 0.2 T_R): the bonds
+    are made without complaint and Δt is 0.1 of the stiffest bond's period."""
+    sim, _ = _free_pair()
+    assert 0.2 * sim.rayleigh_time() > _guide_limit(sim)  # these bonds are the limit
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert sim.create_bonds() == 1
+        guide, limit = _guide(sim)
+        assert sim.dt == pytest.approx(guide, rel=1e-12) and sim.dt < limit
+        _assert_stable(sim)
+    assert sim.dt == pytest.approx(guide, rel=1e-12)
+
+
+def _guide_limit(sim):
+    """The stability limit 2/ω_max the pair would have once bonded."""
+    probe, _ = _free_pair(dt=1e-9)
+    probe.create_bonds()
+    return _guide(probe)[1]
+
+
+def test_dt_none_is_lowered_for_bonds_added_after_it_was_fixed():
+    """Δt was fixed by a first run (0.2 T_R); stiffer bonds added later lower it to their
+    0.1-period guideline; the clock runs on continuously."""
+    sim, ids = _free_pair()
+    sim.step(10)
+    dt0, t0 = sim.dt, sim.time
+    assert dt0 == pytest.approx(0.2 * sim.rayleigh_time(), rel=1e-12)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert sim.add_bonds([[ids[0], ids[1]]]) == 1
+    guide, _ = _guide(sim)
+    assert sim.dt == pytest.approx(guide, rel=1e-12) and sim.dt < dt0
+    assert sim.time == pytest.approx(t0, rel=1e-15)
+    _assert_stable(sim)
+    assert sim.time == pytest.approx(t0 + 3000 * sim.dt, rel=1e-12)
+
+
+def test_dt_none_moderate_bonds_do_not_warn():
+    sim = Simulation([ROOT], INTER, gravity=(0, 0, 0), domain=((-1, -1, -1), (1, 1, 1)),
+                     bonds={("root", "root"): spec(normal_stiffness_per_area=5e9,
+                                                   shear_stiffness_per_area=2e9)})
+    sim.add_particles([[0, 0, 0], [2 * RAD, 0, 0]], RAD, "root", contact_radii=RAD * 1.01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert sim.create_bonds() == 1
+        sim.step(5)
+    assert sim.dt <= _guide(sim)[0]
+
+
+def test_user_dt_above_the_bond_limit_is_still_refused():
+    sim, _ = _free_pair(dt=2e-5)
+    with pytest.raises(ValueError, match="exceeds the stability limit"):
+        sim.create_bonds()
+    sim, _ = _free_pair(dt=5e-6)  # between the guideline and the limit
+    with pytest.warns(UserWarning, match="above 0.1 of the stiffest bond's period"):
+        sim.create_bonds()
+
+
+def test_dt_none_lowered_by_bonds_made_during_a_run_keeps_its_duration():
+    sim, _ = _free_pair()
+    sim.step(1)
+    dt0 = sim.dt
+    sim.create_bonds(at_time=20.5 * dt0)
+    sim.run(duration=100 * dt0)
+    assert sim.bonds.n_intact() == 1
+    guide, _ = _guide(sim)
+    assert sim.dt == pytest.approx(guide, rel=1e-12)
+    # 21 steps of the first Δt, then the rest of the 100 Δt0 in steps of the bonds' Δt
+    assert sim.time == pytest.approx(101 * dt0, abs=0.5 * sim.dt)
+    assert sim.step_count == 21 + round(80 * dt0 / sim.dt)

@@ -79,8 +79,10 @@ class Simulation:
             every pair that can touch needs one.
         gravity: acceleration (m/s²).
         dt: time step (s); ``None`` → 20 % of the Rayleigh time of the smallest
-            particle (fixed when the simulation first runs). A user Δt above 40 % of the
-            Rayleigh time warns; above 100 % it is refused as unstable.
+            particle and at most 0.1 of the stiffest bond's period (fixed when the
+            simulation first runs; lowered if stiffer bonds are made later). A user Δt
+            above 40 % of the Rayleigh time warns; above 100 % it is refused as unstable;
+            above the bonds' stability limit 2/ω_max it is refused.
         options: global contact-law switches (:class:`plugdem.ContactOptions`).
         skin: Verlet skin (m); ``None`` → 0.4 × the smallest particle radius.
         domain: ``(lo, hi)`` corners (m). Particles leaving it stop the run (or are
@@ -421,9 +423,20 @@ class Simulation:
         return made
 
     def _check_bond_dt(self) -> None:
+        """Δt against the bonds' stability (after bonds were made).
+
+        ``dt=None``: nothing to refuse — Δt is at most 0.1 of the stiffest bond's period
+        (:meth:`_auto_dt`); if it was fixed already (the simulation has run), it is
+        lowered to that guideline now, the clock running on continuously. A user Δt
+        above the limit 2/ω_max is refused, above the guideline warned about.
+        """
         st = self._state
         guide, limit = self._bonds.stable_dt(st.mass, 1.0 / st.inv_inertia)
-        dt = self.dt
+        if self._dt_user is None:
+            if self._dt is not None and self._dt > guide:
+                self._set_dt(guide)
+            return
+        dt = float(self._dt_user)
         if dt > limit:
             raise ValueError(
                 f"bonds: dt={dt:.3e} s exceeds the stability limit 2/ω_max={limit:.3e} s of the "
@@ -517,15 +530,28 @@ class Simulation:
             return self._dt
         if self._dt_user is not None:
             return float(self._dt_user)
-        return 0.2 * self.rayleigh_time()
+        return self._auto_dt()
+
+    def _auto_dt(self) -> float:
+        """The ``dt=None`` time step: 0.2 T_R, and at most 0.1 of the stiffest bond's
+        period when bonds exist."""
+        dt = 0.2 * self.rayleigh_time()
+        if len(self._bonds):
+            st = self._state
+            dt = min(dt, self._bonds.stable_dt(st.mass, 1.0 / st.inv_inertia)[0])
+        return dt
+
+    def _set_dt(self, dt: float) -> None:
+        """Change the fixed Δt keeping the simulated time: ``time`` stays where it is and
+        advances by the new Δt per step from here on."""
+        now = self.time
+        self._dt = float(dt)
+        self._time0 = now - self.step_count * self._dt
 
     def _fix_dt(self) -> None:
         tr = self.rayleigh_time()
         if self._dt_user is None:
-            self._dt = 0.2 * tr
-            if len(self._bonds):
-                st = self._state
-                self._dt = min(self._dt, self._bonds.stable_dt(st.mass, 1 / st.inv_inertia)[0])
+            self._dt = self._auto_dt()
             return
         ratio = self._dt_user / tr
         if ratio > 1.0:
@@ -770,10 +796,12 @@ class Simulation:
         dt = self._dt
         if (duration is None) == (steps is None):
             raise ValueError("run: give exactly one of duration (s) or steps")
+        t_end = None
         if steps is None:
             if not duration >= 0:
                 raise ValueError(f"run: duration must be ≥ 0 s, got {duration}")
             steps = int(round(duration / dt))
+            t_end = self.time + duration
         if steps < 0:
             raise ValueError(f"run: steps must be ≥ 0, got {steps}")
         if every is not None and every < 1:
@@ -798,11 +826,17 @@ class Simulation:
                     if period:
                         chunk = min(chunk, period - (self.step_count % period))
                 if self._bond_time is not None:
-                    due = int(math.ceil(self._bond_time / dt - 1e-9)) - self.step_count
+                    due = int(math.ceil((self._bond_time - self._time0) / dt - 1e-9)) \
+                        - self.step_count
                     if due <= 0:
                         self._bond_time = None
                         self.create_bonds(pairs=getattr(self, "_bond_pairs", None))
                         self._prepare()
+                        if self._dt != dt:  # dt=None, lowered for stiff bonds
+                            dt = self._dt
+                            if t_end is not None:
+                                steps = done + max(0, int(round((t_end - self.time) / dt)))
+                        continue
                     else:
                         chunk = min(chunk, due)
                 self._update_motions()
