@@ -6,9 +6,14 @@ import copy
 
 import pytest
 
+from plugdem.calibration.plan import example_plans
+
+#: the stand-in's preset (x.a, x.b, x.c), which the plan check resolves factor paths in
+STANDIN_PRESET = str(example_plans()["standin"].parent / "presets" / "standin.toml")
+
 BASE = {
     "name": "t",
-    "preset": "standin",
+    "preset": STANDIN_PRESET,
     "calibration": [{
         "name": "angle",
         "experiment": "standin",

@@ -197,8 +197,9 @@ def test_quick_variant_replaces_stages_and_factors_and_is_validated():
                                               "centre_points": 1, "model": "linear"},
                                              {"type": "optimise"}]
     raw["calibration"][1]["quick_factors"] = [{"name": "x.c", "low": 0.2, "high": 1.2}]
-    full = parse_plan(raw)
-    quick = parse_plan(raw, quick=True)
+    source = str(example_plans()["standin"])  # its preset path is relative to the plan
+    full = parse_plan(raw, source)
+    quick = parse_plan(raw, source, quick=True)
     assert [s.type for s in full.calibration[1].stages][0] == "rsm"
     assert len(full.calibration[1].stages) == 4
     assert [s.type for s in quick.calibration[1].stages] == ["rsm", "optimise"]
@@ -206,7 +207,7 @@ def test_quick_variant_replaces_stages_and_factors_and_is_validated():
     assert full.calibration[1].factors[0].low == 0.0
     raw["calibration"][1]["quick_stages"] = [{"type": "rsm", "design": "nope"}]
     with pytest.raises(PlanError, match=r"--quick.*design"):
-        parse_plan(raw)
+        parse_plan(raw, source)
 
 
 @pytest.mark.parametrize("quick", [False, True])
@@ -235,3 +236,144 @@ def test_shipped_broccoli_plan_is_the_study_chain(quick):
     rep = {f.name.split(".")[-1]: (f.low, f.high) for f in plan.block("repose").factors}
     assert rep["rolling_friction"][0] <= 0.14 <= rep["rolling_friction"][1]
     assert rep["static_friction"][0] <= 0.85 <= rep["static_friction"][1]
+
+
+# ---- parameter paths and values against the preset (checked when the plan loads) -----
+def _slide_plan(**block) -> dict:
+    """A small valid plan over the broccoli preset (nothing is run)."""
+    b = {"name": "slide", "experiment": "slide",
+         "response": {"name": "sliding_angle_deg", "target": 24.35, "spread": 0.58},
+         "factors": [
+             {"name": "interactions.substrate-steel.static_friction", "low": 0.5, "high": 1.2},
+             {"name": "interactions.substrate-steel.rolling_friction", "low": 0.02,
+              "high": 0.2}],
+         "stages": [{"type": "rsm", "alpha": "face", "centre_points": 1},
+                    {"type": "optimise"}]}
+    b.update(block)
+    return {"name": "p", "preset": "broccoli", "calibration": [b]}
+
+
+def test_broccoli_slide_plan_is_valid():
+    parse_plan(_slide_plan())
+
+
+def test_misspelt_factor_path_is_a_plan_error_with_did_you_mean():
+    raw = _slide_plan()
+    raw["calibration"][0]["factors"][0]["name"] = "interactions.substrate-steel.static_frictio"
+    msg = problems(raw)
+    assert "calibration[0] (slide).factors[0] (interactions.substrate-steel.static_frictio)" \
+        in msg
+    assert "did you mean 'static_friction'" in msg
+
+
+def test_misspelt_fixed_path_in_a_block_is_a_plan_error():
+    raw = _slide_plan(fixed={"interactions.root-root.static_frictio": 0.9})
+    msg = problems(raw)
+    assert "calibration[0] (slide).fixed.interactions.root-root.static_frictio" in msg
+    assert "did you mean 'static_friction'" in msg
+
+
+@pytest.mark.parametrize("path, wrong, hint", [
+    ("interaction.substrate-steel.static_friction", "interaction", "interactions"),
+    ("interactions.substrate-stel.static_friction", "substrate-stel", "substrate-steel"),
+    ("interactions.steel-substrate.static_friction", "steel-substrate", "substrate-steel"),
+    ("bonds.substrate-substrate.normal_strength", "normal_strength", "critical_normal_stress"),
+    ("materials.substrate.shear_moduls", "shear_moduls", "shear_modulus"),
+    ("cell.top_sid", "top_sid", "top_side"),
+])
+def test_misspelt_paths_name_the_wrong_part_and_suggest(path, wrong, hint):
+    msg = problems(_slide_plan(fixed={path: 0.5}))
+    assert (repr(wrong) in msg or f"\"{wrong}\"" in msg) and repr(hint) in msg, msg
+
+
+def test_also_path_is_checked():
+    raw = _slide_plan()
+    raw["calibration"][0]["factors"][0]["also"] = ["interactions.substrate-steel.rolling_fricton"]
+    msg = problems(raw)
+    assert "also" in msg and "did you mean 'rolling_friction'" in msg
+
+
+@pytest.mark.parametrize("path, value, allowed", [
+    ("materials.substrate.density", -541.0, "(0, 100000)"),
+    ("materials.substrate.poisson", 0.6, "[0, 0.5)"),
+    ("interactions.substrate-substrate.restitution", 1.5, "[0, 1]"),
+    ("interactions.substrate-substrate.static_friction", -1.0, "[0, 10]"),
+    ("bonds.substrate-substrate.critical_normal_stress", 0.0, "(0, inf)"),
+])
+@pytest.mark.parametrize("where", ["plan", "block"])
+def test_fixed_values_outside_physical_bounds_are_plan_errors(path, value, allowed, where):
+    raw = _slide_plan()
+    if where == "plan":
+        raw["fixed"] = {path: value}
+    else:
+        raw["calibration"][0]["fixed"] = {path: value}
+    msg = problems(raw)
+    assert path in msg and f"{value:g}" in msg and allowed in msg, msg
+
+
+def test_factor_range_and_bounds_outside_the_records_bounds():
+    raw = _slide_plan()
+    raw["calibration"][0]["factors"][0] = {
+        "name": "interactions.substrate-steel.static_friction", "low": 0.5, "high": 12.0}
+    assert "leaves its physical bounds [0, 10]" in problems(raw)
+    raw["calibration"][0]["factors"][0] = {
+        "name": "interactions.substrate-steel.static_friction", "low": 0.5, "high": 1.2,
+        "bounds": [-1.0, 2.0]}
+    msg = problems(raw)
+    assert "bounds [-1, 2]" in msg and "[0, 10]" in msg
+    # Poisson's ratio: the plan used to allow [-1, 0.5] while Material needs 0 <= ν < 0.5
+    raw = _slide_plan()
+    raw["calibration"][0]["factors"][0] = {"name": "materials.substrate.poisson",
+                                           "low": -0.2, "high": 0.4}
+    assert "[0, 0.5)" in problems(raw)
+    raw["calibration"][0]["factors"][0] = {"name": "materials.substrate.poisson",
+                                           "low": 0.3, "high": 0.5}
+    assert "[0, 0.5)" in problems(raw)
+
+
+def test_default_factor_bounds_come_from_the_records():
+    from plugdem.calibration.plan import default_param_bounds
+    from plugdem.materials import BondSpec, Interaction, Material, field_bounds
+
+    for path, record, field in [
+        ("materials.substrate.poisson", Material, "poisson"),
+        ("materials.root.density", Material, "density"),
+        ("interactions.substrate-steel.static_friction", Interaction, "static_friction"),
+        ("interactions.substrate-steel.restitution", Interaction, "restitution"),
+        ("bonds.root-root.disk_radius", BondSpec, "disk_radius"),
+    ]:
+        assert default_param_bounds(path) == field_bounds(record, field).as_tuple()
+    assert default_param_bounds("materials.substrate.poisson") == (0.0, 0.5)
+    assert default_param_bounds("interactions.a-b.static_friction") == (0.0, 10.0)
+
+
+def test_unknown_preset_is_a_plan_error():
+    raw = _slide_plan()
+    raw["preset"] = "brocoli"
+    assert "unknown preset 'brocoli'" in problems(raw)
+
+
+@pytest.mark.parametrize("quick", [False, True])
+@pytest.mark.parametrize("name", ["broccoli", "standin"])
+def test_shipped_plans_pass_the_parameter_checks(name, quick):
+    load_plan(example_plans()[name], quick=quick)
+
+
+def test_calibrate_refuses_a_misspelt_parameter_with_exit_2(tmp_path):
+    import tomllib
+
+    from typer.testing import CliRunner
+
+    from plugdem.cli import app
+
+    text = example_plans()["broccoli"].read_text().replace(
+        '"interactions.root-root.static_friction", low = 0.6',
+        '"interactions.root-root.static_frictio", low = 0.6')
+    assert "static_frictio\"" in text
+    tomllib.loads(text)
+    plan = tmp_path / "bad.toml"
+    plan.write_text(text)
+    res = CliRunner().invoke(app, ["calibrate", str(plan), "--out", str(tmp_path / "c")])
+    assert res.exit_code == 2, res.output
+    assert "did you mean 'static_friction'" in res.output
+    assert not (tmp_path / "c").exists()

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plugdem.calibration import Campaign, CampaignInputError, parse_plan
+from plugdem.calibration import Campaign, CampaignInputError, PlanError, parse_plan
 from plugdem.experiments.standin import StandIn
 from plugdem.runner import SerialExecutor, Store
 
@@ -124,8 +124,9 @@ def test_wrong_settings_or_parameter_are_input_errors(tmp_path):
         run(plan([base]), tmp_path)
     base["settings"] = {}
     base["fixed"] = {"y.q": 1.0}
-    with pytest.raises(CampaignInputError, match="parameter 'y.q'.*no table 'y'"):
-        run(plan([base]), tmp_path)
+    # a wrong parameter path is refused when the plan is checked, before any run
+    with pytest.raises(PlanError, match=r"fixed\.y\.q: no table 'y'"):
+        plan([base])
 
 
 def test_tied_parameters_follow_their_factor(tmp_path):

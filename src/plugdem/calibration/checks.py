@@ -8,8 +8,6 @@ value and what is allowed.
 
 from __future__ import annotations
 
-import math
-
 from plugdem.calibration.plan import CalibrationBlock, Plan, _fmt_bounds
 
 # which stage types may feed which (for `from` and for the default source)
@@ -126,9 +124,6 @@ def check_plan(plan: Plan) -> list[str]:
             if p in fnames or p in block.fixed or p in plan.fixed:
                 problems.append(f"{where}.factors ({src}).also: {p!r} is set from {src} but "
                                 "is also a factor or fixed; a parameter has one source")
-        for n, v in {**plan.fixed, **block.fixed}.items():
-            if not math.isfinite(v):
-                problems.append(f"{where}.fixed.{n}: must be a finite number, got {v}")
         if block.use_calibrated != "all":
             for n in block.use_calibrated:
                 if n not in labels[:i]:
@@ -143,6 +138,51 @@ def check_plan(plan: Plan) -> list[str]:
         for j, st in enumerate(block.stages):
             problems += _check_stage(plan, i, block, j, f"{where}.stages[{j}] ({st.label})",
                                      declared)
+    return problems + check_parameters(plan)
+
+
+def check_parameters(plan: Plan) -> list[str]:
+    """Every parameter path of the plan (``[fixed]``, blocks' ``fixed``, factors and their
+    ``also``) must resolve in the plan's preset, and every fixed value (and every ``also``
+    value at the factor's low and high) must lie inside the parameter's physical bounds
+    (:func:`plugdem.presets.resolve_param`, the one resolver the runs use too)."""
+    from plugdem.presets import ParameterError, apply_params, load_preset, resolve_param
+
+    try:
+        preset = load_preset(plan.preset_location())
+    except ValueError as exc:
+        return [f"preset: {exc}"]
+    problems: list[str] = []
+
+    def check(where: str, path: str, value: float | None = None, note: str = "") -> bool:
+        try:
+            p = resolve_param(preset, path)
+            if value is not None:
+                p.check(value)
+        except ParameterError as exc:
+            problems.append(f"{where}: {exc.reason}{note}")
+            return False
+        return True
+
+    plan_ok = all([check(f"fixed.{n}", n, v) for n, v in plan.fixed.items()])
+    for i, block in enumerate(plan.calibration):
+        where = f"calibration[{i}] ({block.label})"
+        ok = all([check(f"{where}.fixed.{n}", n, v) for n, v in block.fixed.items()])
+        for j, f in enumerate(block.factors):
+            fw = f"{where}.factors[{j}] ({f.name})"
+            if not check(fw, f.name):
+                continue
+            for p, mult in f.also.items():
+                for end, v in (("low", f.low), ("high", f.high)):
+                    if not check(f"{fw}.also.{p}", p, mult * v,
+                                 f" (= {mult:g} × the factor's {end}, {v:g})"):
+                        break
+        fixed = {**plan.fixed, **block.fixed}
+        if plan_ok and ok and fixed:  # the records as a whole, e.g. one modulus only
+            try:
+                apply_params(preset, fixed)
+            except ParameterError as exc:
+                problems.append(f"{where}: the fixed values {exc.reason}")
     return problems
 
 

@@ -55,31 +55,21 @@ class _Model(BaseModel):
 
 
 # ---- physical bounds ------------------------------------------------------------------
-# Defaults by the last part of a parameter path; a factor's own `bounds` key overrides.
-_PARAM_BOUNDS: list[tuple[str, tuple[float, float]]] = [
-    ("restitution", (0.0, 1.0)),
-    ("poisson", (-1.0, 0.5)),
-    ("friction", (0.0, math.inf)),
-    ("stiffness", (0.0, math.inf)),
-    ("modulus", (0.0, math.inf)),
-    ("density", (0.0, math.inf)),
-    ("radius", (0.0, math.inf)),
-    ("diameter", (0.0, math.inf)),
-    ("stress", (0.0, math.inf)),
-    ("strength", (0.0, math.inf)),
-]
-# Defaults by a response's units.
+# A parameter's physical bounds are its record field's (plugdem.materials: Material,
+# Interaction, BondSpec Field metadata), resolved by plugdem.presets.parameter_bounds;
+# a factor's own `bounds` key narrows them. Defaults by a response's units:
 _UNIT_BOUNDS = {"deg": (0.0, 90.0), "%": (0.0, 100.0), "n": (0.0, math.inf),
                 "pa": (0.0, math.inf), "kpa": (0.0, math.inf), "mpa": (0.0, math.inf)}
 
 
 def default_param_bounds(path: str) -> tuple[float, float]:
-    """Physical limits of a parameter from its name (``…restitution`` → [0, 1])."""
-    leaf = path.rsplit(".", 1)[-1].lower()
-    for word, bounds in _PARAM_BOUNDS:
-        if word in leaf:
-            return bounds
-    return (-math.inf, math.inf)
+    """Physical limits of a parameter from its path: a record field's ``Field`` bounds
+    (``interactions.*.restitution`` → [0, 1], ``materials.*.poisson`` → [0, 0.5)), see
+    :func:`plugdem.presets.parameter_bounds`. Open ends (``gt``/``lt``) are kept by
+    :attr:`FactorSpec.physical_range`; this tuple gives the end values."""
+    from plugdem.presets import parameter_bounds
+
+    return parameter_bounds(path).as_tuple()
 
 
 def _fmt_bounds(b: tuple[float, float]) -> str:
@@ -131,17 +121,33 @@ class FactorSpec(_Model):
         if self.bounds is not None and not self.bounds[0] < self.bounds[1]:
             raise ValueError(f"factor {self.name}: bounds {list(self.bounds)} must be "
                              "[lower, upper] with lower < upper")
-        lo, hi = self.physical_bounds
-        if self.low < lo or self.high > hi:
+        from plugdem.presets import parameter_bounds
+
+        phys = parameter_bounds(self.name)
+        if self.bounds is not None and not phys.contains_range(*self.bounds):
+            raise ValueError(f"factor {self.name}: bounds {_fmt_bounds(self.bounds)} leave "
+                             f"the physical range {phys} of this parameter")
+        if not self.physical_range.contains_range(self.low, self.high):
             raise ValueError(f"factor {self.name}: range [{self.low:g}, {self.high:g}] "
-                             f"leaves its physical bounds {_fmt_bounds((lo, hi))}"
-                             + ("" if self.bounds else " (default for this parameter; "
-                                "set 'bounds' to change them)"))
+                             f"leaves its physical bounds {self.physical_range}"
+                             + ("" if self.bounds else " (the parameter's own; "
+                                "'bounds' can narrow them)"))
         return self
 
     @property
+    def physical_range(self):
+        """The values the factor may take (:class:`plugdem.materials.Bounds`): its
+        ``bounds`` if given (closed), else the parameter's physical bounds."""
+        from plugdem.materials import Bounds
+        from plugdem.presets import parameter_bounds
+
+        if self.bounds:
+            return Bounds(float(self.bounds[0]), float(self.bounds[1]))
+        return parameter_bounds(self.name)
+
+    @property
     def physical_bounds(self) -> tuple[float, float]:
-        return tuple(self.bounds) if self.bounds else default_param_bounds(self.name)
+        return self.physical_range.as_tuple()
 
     def to_factor(self, low: float | None = None, high: float | None = None):
         from plugdem.doe import Factor
