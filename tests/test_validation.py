@@ -5,10 +5,13 @@ and ``--out`` of ``plugdem run``."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 from pydantic import ValidationError
+from typer.testing import CliRunner
 
+from plugdem.cli import app
 from plugdem.materials import BondSpec, Interaction, Material
 
 
@@ -47,3 +50,171 @@ def test_material_with_infinite_modulus_is_no_zero_division():
 def test_records_reject_non_finite_values(record, kw, field):
     with pytest.raises(ValueError, match=field):
         record(**kw)
+
+
+# ---------------------------------------------------------------- presets (item 5)
+BROCCOLI = Path(__file__).resolve().parents[1] / "src" / "plugdem" / "data" / "presets" / \
+    "broccoli.toml"
+
+
+def _without(tmp_path: Path, section: str) -> Path:
+    """broccoli.toml without the tables whose header starts with ``section``."""
+    out, skip = [], False
+    for line in BROCCOLI.read_text().splitlines():
+        if line.startswith("["):
+            skip = line.startswith(section)
+        if not skip:
+            out.append(line)
+    stem = "".join(c if c.isalnum() else "_" for c in section)
+    path = tmp_path / f"no{stem}.toml"
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+def test_preset_without_a_table_names_it_and_the_file(tmp_path):
+    from plugdem.presets import interactions_from, load_preset
+
+    path = _without(tmp_path, "[interactions")
+    pre = load_preset(path)
+    with pytest.raises(ValueError, match=r"no \[interactions\] table") as info:
+        interactions_from(pre)
+    assert str(path) in str(info.value)
+    with pytest.raises(ValueError, match=r"no \[interactions\] table"):
+        pre["interactions"]
+
+
+def test_preset_without_a_pair_names_it_and_the_file(tmp_path):
+    from plugdem.presets import interactions_from, load_preset
+
+    path = _without(tmp_path, '[interactions."substrate-steel"]')
+    pre = load_preset(path)
+    with pytest.raises(ValueError, match=r'no \[interactions\."substrate-steel"\]') as info:
+        pre["interactions"]["substrate-steel"]
+    assert str(path) in str(info.value) and "substrate-substrate" in str(info.value)
+    assert isinstance(info.value, KeyError)  # code catching a KeyError still does
+    with pytest.raises(ValueError, match="substrate-steel"):
+        interactions_from(pre)[("substrate", "steel")]
+    # the pair found in either order
+    full = interactions_from(load_preset("broccoli"))
+    assert full[("steel", "substrate")] == full[("substrate", "steel")]
+
+
+def test_run_with_a_preset_missing_a_pair_exits_2_before_building(tmp_path):
+    path = _without(tmp_path, '[interactions."substrate-steel"]')
+    res = runner.invoke(app, ["run", "slide", "--quick", "--preset", str(path)])
+    assert res.exit_code == 2, res.output
+    assert "substrate-steel" in res.output and str(path.name) in res.output
+    assert "Traceback" not in res.output
+
+
+def test_preset_records_are_checked_when_it_loads(tmp_path):
+    from plugdem.presets import load_preset
+
+    path = tmp_path / "bad.toml"
+    path.write_text(BROCCOLI.read_text().replace("static_friction = 0.85",
+                                                 "static_frictio = 0.85"))
+    with pytest.raises(ValueError, match="static_frictio") as info:
+        load_preset(path)
+    msg = str(info.value)
+    assert str(path) in msg and "substrate-substrate" in msg and \
+        "did you mean 'static_friction'" in msg
+    path.write_text(BROCCOLI.read_text().replace('[interactions."root-steel"]',
+                                                 '[interactions."root-stel"]'))
+    with pytest.raises(ValueError, match="no material 'stel'"):
+        load_preset(path)
+
+
+# ---------------------------------------------------------------- apply_params
+def test_apply_params_refuses_unknown_paths_and_values():
+    from plugdem.presets import ParameterError, apply_params, load_preset
+
+    pre = load_preset("broccoli")
+    with pytest.raises(ParameterError, match="did you mean 'static_friction'"):
+        apply_params(pre, {"interactions.substrate-steel.static_frictio": 0.5})
+    with pytest.raises(ParameterError, match=r"1\.5 is outside the allowed range \[0, 1\]"):
+        apply_params(pre, {"interactions.substrate-steel.restitution": 1.5})
+    with pytest.raises(ParameterError) as info:  # every problem at once
+        apply_params(pre, {"materials.substrate.density": -541.0,
+                           "materials.substrate.poisson": 0.6})
+    assert "-541" in str(info.value) and "0.6" in str(info.value)
+
+
+def test_apply_params_sets_record_defaults_and_swaps_equivalent_fields():
+    from plugdem.presets import apply_params, load_preset, materials_from
+
+    pre = load_preset("broccoli")
+    out = apply_params(pre, {"interactions.root-root.rolling_damping": 0.5,
+                             "materials.root.youngs_modulus": 3.0e7})
+    assert out["interactions"]["root-root"]["rolling_damping"] == 0.5
+    root = next(m for m in materials_from(out) if m.name == "root")
+    assert root.youngs_modulus == 3.0e7 and "shear_modulus" not in out["materials"]["root"]
+    assert pre["materials"]["root"]["shear_modulus"] == 1.0e7  # the input is unchanged
+
+
+# ---------------------------------------------------------------- plugdem run (items 2, 6)
+runner = CliRunner()
+
+
+@pytest.fixture()
+def no_build(monkeypatch):
+    """Fail the test if ``plugdem run`` gets as far as building a specimen."""
+    from plugdem.experiments.repose import Repose
+
+    def boom(*a, **k):
+        raise AssertionError("the specimen was built before the input was checked")
+
+    monkeypatch.setattr(Repose, "_prepare", boom)
+    monkeypatch.setattr(Repose, "_run", boom)
+
+
+def test_set_with_a_misspelt_parameter_exits_2_before_any_build(no_build):
+    res = runner.invoke(app, ["run", "repose", "--quick", "--set",
+                              "interactions.substrate-substrate.static_frictio=0.5"])
+    assert res.exit_code == 2, res.output
+    assert "did you mean 'static_friction'" in res.output
+    assert "plugdem params" in res.output  # where the valid paths are listed
+
+
+@pytest.mark.parametrize("item, needle", [
+    ("interactions.substrate-substrate.static_friction=12", "outside the allowed range [0, 10]"),
+    ("interactions.substrate-substrate.static_friction=abc", "'abc' is not a number"),
+    ("interactions.substrate-substrate.static_friction=nan", "not a finite number"),
+    ("materials.substrate.poisson=0.5", "[0, 0.5)"),
+    ("materials.substrate.density=-541", "(0, 100000)"),
+])
+def test_set_with_a_bad_value_exits_2_before_any_build(no_build, item, needle):
+    res = runner.invoke(app, ["run", "repose", "--quick", "--set", item])
+    assert res.exit_code == 2, res.output
+    assert needle in res.output
+    assert item.split("=")[0] in res.output
+
+
+def test_params_command_lists_the_paths():
+    res = runner.invoke(app, ["params", "--preset", "broccoli"])
+    assert res.exit_code == 0, res.output
+    assert "interactions.substrate-steel.static_friction" in res.output
+    assert "[0, 10]" in res.output
+    res = runner.invoke(app, ["params", "--preset", "brocoli"])
+    assert res.exit_code == 2 and "did you mean 'broccoli'" in res.output
+
+
+def test_out_naming_an_existing_file_exits_2_before_any_build(no_build, tmp_path):
+    f = tmp_path / "results.txt"
+    f.write_text("not a folder")
+    res = runner.invoke(app, ["run", "repose", "--quick", "--out", str(f)])
+    assert res.exit_code == 2, res.output
+    assert "is a file" in res.output and str(f) in res.output
+    res = runner.invoke(app, ["run", "repose", "--quick", "--out", str(f / "sub")])
+    assert res.exit_code == 2, res.output
+    assert "is a file" in res.output
+
+
+def test_out_dir_helper(tmp_path):
+    from plugdem.io_paths import check_out_dir, out_dir_problem
+
+    assert out_dir_problem(tmp_path / "new" / "folder") is None
+    assert out_dir_problem(tmp_path) is None
+    f = tmp_path / "x"
+    f.write_text("")
+    with pytest.raises(ValueError, match="--out .* is a file"):
+        check_out_dir(f)

@@ -12,25 +12,47 @@ from rich.table import Table
 console = Console()
 
 
-def _parse_sets(sets: list[str]) -> tuple[dict[str, float], dict[str, object]]:
-    """``name=value`` pairs: dotted names are parameters, plain names are settings."""
+def _fail(*lines: str) -> typer.Exit:
+    """Print ``error: <first line>`` and the other lines on stderr; exit code 2."""
+    for i, line in enumerate(lines):
+        typer.echo(f"error: {line}" if i == 0 else line, err=True)
+    return typer.Exit(2)
+
+
+def _parse_sets(sets: list[str], preset: dict | None = None
+                ) -> tuple[dict[str, float], dict[str, object]]:
+    """``name=value`` pairs: dotted names are parameters, plain names are settings.
+
+    With ``preset``, every parameter path and value is checked against it
+    (:func:`plugdem.presets.check_param`); every problem is reported at once as a
+    ``ValueError``, one line each."""
+    from plugdem.presets import ParameterError, check_param
+
     params: dict[str, float] = {}
     settings: dict[str, object] = {}
+    problems: list[str] = []
     for item in sets:
         if "=" not in item:
-            raise typer.BadParameter(f"--set {item!r}: expected name=value")
+            problems.append(f"--set {item!r}: expected name=value")
+            continue
         name, raw = item.split("=", 1)
-        name = name.strip()
-        try:
-            value: object = json.loads(raw)
-        except json.JSONDecodeError:
-            value = raw
+        name, raw = name.strip(), raw.strip()
         if "." in name:
-            if not isinstance(value, int | float) or isinstance(value, bool):
-                raise typer.BadParameter(f"--set {name}={raw}: a parameter needs a number")
-            params[name] = float(value)
-        else:
-            settings[name] = value
+            try:
+                params[name] = (check_param(preset, name, raw) if preset is not None
+                                else float(raw))
+            except ParameterError as exc:
+                problems.append(f"--set {name}={raw}: {exc}")
+            except ValueError:
+                problems.append(f"--set {name}={raw}: a parameter needs a number, got "
+                                f"{raw!r}")
+            continue
+        try:
+            settings[name] = json.loads(raw)
+        except json.JSONDecodeError:
+            settings[name] = raw
+    if problems:
+        raise ValueError("\n".join(problems))
     return params, settings
 
 
@@ -52,8 +74,24 @@ def run(
     Example: ``plugdem run repose --quick --set method=lifting_cylinder --out runs/rep``
     """
     from plugdem.experiments.base import available, get_experiment
+    from plugdem.io_paths import out_dir_problem
+    from plugdem.presets import LIST_HINT, load_preset
 
-    params, settings = _parse_sets(set_)
+    # every input is checked here, before an experiment is made or a specimen built
+    if out is not None and (problem := out_dir_problem(out)):
+        raise _fail(problem)
+    try:
+        get_experiment(test)
+        preset_doc = load_preset(preset)
+    except ValueError as exc:
+        raise _fail(str(exc)) from None
+    try:
+        params, settings = _parse_sets(set_, preset_doc)
+    except ValueError as exc:
+        lines = str(exc).splitlines()
+        hint = [LIST_HINT.format(preset=preset)] if any("parameter '" in ln
+                                                        for ln in lines) else []
+        raise _fail(*lines, *hint) from None
     try:
         cls = get_experiment(test)
         exp = cls(preset=preset, quick=quick, out_dir=out, vtk=vtk, plots=bool(out),
@@ -86,5 +124,37 @@ def run(
                   + (f"; results in {out}" if out else ""))
 
 
+def params(
+    preset: str = typer.Option("broccoli", help="preset name or .toml file"),
+    as_json: bool = typer.Option(False, "--json", help="print a JSON list"),
+) -> None:
+    """List every parameter path of a preset (what --set and plan factors take), with
+    its value and the values it may take.
+
+    Example: ``plugdem params --preset broccoli``
+    """
+    from plugdem.presets import load_preset, parameters
+
+    try:
+        found = parameters(load_preset(preset))
+    except ValueError as exc:
+        raise _fail(str(exc)) from None
+    if as_json:
+        typer.echo(json.dumps([{"path": p.path, "value": p.value, "low": p.bounds.low,
+                                "high": p.bounds.high, "allowed": str(p.bounds),
+                                "description": p.description} for p in found],
+                              indent=2, default=lambda v: None))
+        return
+    # one line per path (greppable, never wrapped)
+    rows = [("path", "value", "allowed", "meaning")] + [
+        (p.path, "(default)" if p.value is None else f"{p.value:.6g}", str(p.bounds),
+         p.description) for p in found]
+    widths = [max(len(r[i]) for r in rows) for i in range(3)]
+    for r in rows:
+        typer.echo("  ".join(c.ljust(w) for c, w in zip(r[:3], widths, strict=True))
+                   + ("  " + r[3] if r[3] else ""))
+
+
 def register(app: typer.Typer) -> None:
     app.command(name="run")(run)
+    app.command(name="params")(params)
