@@ -41,6 +41,7 @@ from plugdem.runner import (
     Store,
     derive_seed,
 )
+from plugdem.runner.lock import CampaignLock, CampaignLocked
 from plugdem.runner.store import STORE_NAME, dumps, now
 
 PRESET_NAME = "calibrated_preset.toml"
@@ -319,8 +320,22 @@ class Campaign:
 
     # ---- running ----------------------------------------------------------------------
     def run(self) -> CampaignResult:
+        """Run the plan. One coordinator per folder: the folder's lock
+        (:class:`~plugdem.runner.lock.CampaignLock`) is held until this returns, and a
+        second coordinator gets :class:`CampaignInputError` at once."""
         self.prepare()
         self.out_dir.mkdir(parents=True, exist_ok=True)
+        lock = CampaignLock(self.out_dir)
+        try:
+            lock.acquire()
+        except CampaignLocked as exc:
+            raise CampaignInputError(str(exc)) from None
+        try:
+            return self._run()
+        finally:
+            lock.release()
+
+    def _run(self) -> CampaignResult:
         self.store = self._open_store()
         if self.plan.text:
             (self.out_dir / "plan.toml").write_text(self.plan.text)
