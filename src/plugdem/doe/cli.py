@@ -25,10 +25,10 @@ from rich.table import Table
 from plugdem.doe import designs
 from plugdem.doe.ascent import steepest_ascent
 from plugdem.doe.data import numeric_columns, read_table, run_labels
-from plugdem.doe.defects import find_defects
+from plugdem.doe.defects import duplicate_rows, find_defects
 from plugdem.doe.describe import describe
 from plugdem.doe.design import Design, as_factors
-from plugdem.doe.errors import DoeInputError
+from plugdem.doe.errors import DoeInputError, format_rows
 from plugdem.doe.factors import Factor, parse_factor_spec
 from plugdem.doe.models import MODELS, ResponseSurface
 from plugdem.doe.optimize import Goal, optimize
@@ -408,6 +408,9 @@ def fit(
     names_: Annotated[str | None, typer.Option(
         "--names", help="Short names for the factors in terms and output, e.g. 'X1,X2,X3'.")
     ] = None,
+    dedupe: Annotated[bool, typer.Option(
+        "--dedupe", help="Drop rows that repeat an earlier row exactly (same factors and "
+        "same response; kept: the first), e.g. a table pasted twice.")] = False,
     json_out: JsonOpt = False,
 ) -> None:
     """Fit a response-surface model and print its ANOVA table and equation."""
@@ -428,6 +431,18 @@ def fit(
     if actual:
         x = np.column_stack([f.to_coded(x[:, j]) for j, f in enumerate(defs)])
     y = numeric_columns(frame, [response], labels, what="response")[:, 0]
+    dropped: list[int] = []
+    if dedupe:
+        copies = [i for i, _ in duplicate_rows(x, y)]
+        if copies:
+            keep = np.ones(len(y), bool)
+            keep[copies] = False
+            dropped = [labels[i] for i in copies]
+            x, y = x[keep], y[keep]
+            labels = [lab for lab, k in zip(labels, keep, strict=True) if k]
+            typer.echo(f"dropped {len(dropped)} exact duplicate row"
+                       f"{'s' if len(dropped) != 1 else ''} (runs "
+                       f"{format_rows(dropped)}; --dedupe)", err=True)
     report = find_defects(x, y=y, names=names, labels=labels)
     if strict and not report.ok:
         raise DoeInputError("data defects (--strict):\n" + str(report))
@@ -443,6 +458,8 @@ def fit(
     if json_out:
         out = rs.summary_dict() if rs is not None else {"response": response, "factors": names}
         out.update({"design": desc_line, "defects": report.to_dict()})
+        if dedupe:
+            out["dropped_duplicates"] = dropped
         if screening is not None:
             out["effects"] = screening.to_records()
         typer.echo(_dump(out))

@@ -28,12 +28,13 @@ def read_table(path: str | Path):
 
 
 def run_labels(frame) -> list[int]:
-    """Row labels people see: the ``run`` column when it holds integers, else 1…n."""
+    """Row labels people see: the ``run`` column when it holds distinct integers, else
+    1…n (a table pasted twice repeats its run numbers: rows are named by position)."""
     if "run" in frame.columns:
         import pandas as pd
 
         runs = pd.to_numeric(frame["run"], errors="coerce")
-        if runs.notna().all() and np.all(runs == np.round(runs)):
+        if runs.notna().all() and np.all(runs == np.round(runs)) and runs.is_unique:
             return [int(r) for r in runs]
     return list(range(1, len(frame) + 1))
 

@@ -13,9 +13,12 @@ or from a :class:`~plugdem.doe.design.Design` passed as ``design``:
 * a two-level factorial with 2^k runs needs every corner once per replicate.
 
 Reported: *duplicate* (a non-centre point run more often than the design calls for),
-*missing_point* (a point of the design no run has), *off_level* (a value that is not
-one of the design's levels, or a row that is no point of the design) and
-*missing_response* (a run without a result).
+*duplicate_rows* (rows that repeat an earlier row exactly, the same factor settings and
+the same response: a table pasted twice, which a fit would count as replicates, so its
+pure error and p-values would be too optimistic; :func:`duplicate_rows` finds them and
+``plugdem fit --dedupe`` drops them), *missing_point* (a point of the design no run
+has), *off_level* (a value that is not one of the design's levels, or a row that is no
+point of the design) and *missing_response* (a run without a result).
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from plugdem.doe.factors import default_names
 
 @dataclass
 class Defect:
-    kind: str  # duplicate | missing_point | off_level | missing_response
+    kind: str  # duplicate | duplicate_rows | missing_point | off_level | missing_response
     message: str
     rows: list[int] = field(default_factory=list)  # run labels
     point: tuple[float, ...] | None = None
@@ -84,7 +87,8 @@ def _expected_points(x: np.ndarray, desc: DesignDescription) -> list[tuple[float
     if kind == "central composite" and desc.corner_level and desc.axial_level:
         c, a = desc.corner_level, desc.axial_level
         pts = []
-        if desc.n_factorial == 2**k:
+        corners = {_key(x[i]) for i, t in enumerate(desc.row_types) if t == "factorial"}
+        if desc.n_factorial == 2**k or len(corners) == 2**k:  # a full (replicated) portion
             pts += [tuple(c * v for v in corner) for corner in corners_full]
         for j in range(k):
             for s in (-a, a):
@@ -117,6 +121,45 @@ def _two_level(x: np.ndarray, desc: DesignDescription) -> bool:
     return bool(desc.n_factorial and not desc.n_axial and desc.n_factorial >= 0.75 * n_points)
 
 
+def duplicate_rows(X, y) -> list[tuple[int, int]]:
+    """``(i, j)`` for every row ``i`` that repeats an earlier row ``j`` exactly: the same
+    factor settings and the same response, bit for bit (0-based indices; rows with a
+    missing value are left out). True replicates are measured separately, so their
+    responses differ."""
+    x = np.asarray(X, dtype=float)
+    yv = np.asarray(y, dtype=float).ravel()
+    first: dict[tuple[float, ...], int] = {}
+    out = []
+    for i in range(x.shape[0]):
+        if not (np.all(np.isfinite(x[i])) and np.isfinite(yv[i])):
+            continue
+        key = (*(float(v) + 0.0 for v in x[i]), float(yv[i]) + 0.0)
+        if key in first:
+            out.append((i, first[key]))
+        else:
+            first[key] = i
+    return out
+
+
+def _duplicate_rows_defect(x, y, labels) -> Defect | None:
+    pairs = duplicate_rows(x, y)
+    if not pairs:
+        return None
+    copies = [labels[i] for i, _ in pairs]
+    originals = sorted({labels[j] for _, j in pairs})
+    n = len(copies)
+    who = (f"run {copies[0]} repeats run {originals[0]}" if n == 1 else
+           f"runs {format_rows(copies)} repeat runs {format_rows(originals)}")
+    return Defect(
+        "duplicate_rows",
+        f"{who} exactly (the same factor settings and the same response; {n} duplicated "
+        f"row{'s' if n != 1 else ''}); duplicated rows are treated as replicates by the "
+        "fit, so its pure error is too small and the p-values are too optimistic",
+        copies, suggestion="If the rows were pasted twice, drop them (plugdem fit "
+        "--dedupe keeps the first of each); real replicates are measured separately "
+        "and do not repeat a response exactly.")
+
+
 def find_defects(
     X,
     *,
@@ -143,6 +186,9 @@ def find_defects(
             defects.append(Defect("missing_response",
                                   f"runs {format_rows(missing)} have no response value",
                                   missing))
+        dup_rows = _duplicate_rows_defect(x, yv, labels)
+        if dup_rows is not None:
+            defects.append(dup_rows)
     finite = np.all(np.isfinite(x), axis=1)
     if not np.all(finite):
         rows = [labels[i] for i in np.flatnonzero(~finite)]
