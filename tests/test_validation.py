@@ -5,6 +5,7 @@ and ``--out`` of ``plugdem run``."""
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -218,3 +219,127 @@ def test_out_dir_helper(tmp_path):
     f.write_text("")
     with pytest.raises(ValueError, match="--out .* is a file"):
         check_out_dir(f)
+
+
+# ---------------------------------------------------------------- property: the resolver
+from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from plugdem.presets import (  # noqa: E402
+    ParameterError,
+    apply_params,
+    check_param,
+    load_preset,
+    parameters,
+    resolve_param,
+)
+
+PRESET = load_preset("broccoli")
+PARAMS = parameters(PRESET)
+_SETTINGS = settings(max_examples=150, deadline=None,
+                     suppress_health_check=[HealthCheck.too_slow])
+
+
+def test_every_listed_path_resolves_and_covers_the_preset():
+    paths = [p.path for p in PARAMS]
+    assert len(paths) == len(set(paths))
+    for must in ("materials.substrate.shear_modulus", "interactions.substrate-steel.restitution",
+                 "bonds.substrate-substrate.critical_normal_stress", "cell.top_side",
+                 "root.fibrous_diameter_m", "contact_radius_scale.steel",
+                 "interactions.root-root.rolling_damping"):  # a record default counts
+        assert must in paths
+
+
+@st.composite
+def inside(draw):
+    p = draw(st.sampled_from(PARAMS))
+    b = p.bounds
+    hi = min(b.high, 1e12)
+    lo = max(b.low, -1e12)
+    v = draw(st.floats(lo, hi, exclude_min=b.low_open and lo == b.low,
+                       exclude_max=b.high_open and hi == b.high,
+                       allow_nan=False, allow_infinity=False))
+    return p, v
+
+
+@_SETTINGS
+@given(pv=inside())
+def test_valid_paths_and_values_resolve_and_apply(pv):
+    p, v = pv
+    assert resolve_param(PRESET, p.path).bounds == p.bounds
+    assert check_param(PRESET, p.path, v) == v
+    out = apply_params(PRESET, {p.path: v})
+    assert resolve_param(out, p.path).value == v
+
+
+@st.composite
+def mutated(draw):
+    p = draw(st.sampled_from(PARAMS))
+    keys = list(p.keys)
+    i = draw(st.integers(0, len(keys) - 1))
+    word = keys[i]
+    j = draw(st.integers(0, len(word) - 1))
+    letter = draw(st.sampled_from("abcdefghijklmnopqrstuvwxyz"))
+    kind = draw(st.sampled_from(["delete", "replace", "insert", "swap"]))
+    if kind == "delete":
+        new = word[:j] + word[j + 1:]
+    elif kind == "replace":
+        new = word[:j] + letter + word[j + 1:]
+    elif kind == "insert":
+        new = word[:j] + letter + word[j:]
+    else:
+        new = word[:j] + word[j + 1:j + 2] + word[j] + word[j + 2:] if j + 1 < len(word) \
+            else word[:-1] + letter
+    assume(new and new != word)
+    keys[i] = new
+    return ".".join(keys), i
+
+
+def _resolves(path: str) -> bool:
+    try:
+        resolve_param(PRESET, path)
+    except ParameterError:
+        return False
+    return True
+
+
+@_SETTINGS
+@given(pm=mutated())
+def test_misspelt_names_are_refused_with_a_did_you_mean_that_resolves(pm):
+    path, i = pm
+    assume(not _resolves(path))
+    with pytest.raises(ParameterError) as info:
+        resolve_param(PRESET, path)
+    msg = str(info.value)
+    assert path in msg
+    m = re.search(r"did you mean '([^']+)'", msg)
+    assert m, msg
+    keys = path.split(".")
+    keys[i] = m.group(1)
+    assert _resolves(".".join(keys)), msg
+
+
+@_SETTINGS
+@given(p=st.sampled_from([q for q in PARAMS if math.isfinite(q.bounds.low)
+                          or math.isfinite(q.bounds.high)]),
+       delta=st.floats(0.0, 1e6, allow_nan=False), upper=st.booleans())
+def test_values_outside_the_bounds_are_refused(p, delta, upper):
+    b = p.bounds
+    if upper and math.isfinite(b.high):
+        v, open_ = b.high + delta, b.high_open
+    elif math.isfinite(b.low):
+        v, open_ = b.low - delta, b.low_open
+    else:
+        v, open_ = b.high + delta, b.high_open
+    assume(delta > 0 or open_)
+    assume(v not in b)  # b.high + tiny delta may round back onto the bound
+    with pytest.raises(ParameterError, match=re.escape(str(b))):
+        check_param(PRESET, p.path, v)
+    with pytest.raises(ParameterError):
+        apply_params(PRESET, {p.path: v})
+
+
+@pytest.mark.parametrize("bad", [math.inf, -math.inf, math.nan, "abc", True, None])
+def test_non_numbers_are_refused(bad):
+    with pytest.raises(ParameterError, match="not a (finite )?number"):
+        check_param(PRESET, "interactions.substrate-steel.static_friction", bad)
