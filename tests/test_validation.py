@@ -343,3 +343,12 @@ def test_values_outside_the_bounds_are_refused(p, delta, upper):
 def test_non_numbers_are_refused(bad):
     with pytest.raises(ParameterError, match="not a (finite )?number"):
         check_param(PRESET, "interactions.substrate-steel.static_friction", bad)
+
+
+def test_simulation_interaction_naming_an_unknown_material_suggests_one():
+    from plugdem.engine.params import normalise_interactions
+
+    mats = [Material(name="substrate", density=541.87, shear_modulus=1e6, poisson=0.37)]
+    with pytest.raises(ValueError, match="did you mean 'substrate'"):
+        normalise_interactions(mats, {("substrate", "substrat"):
+                                      Interaction(restitution=0.5, static_friction=0.5)})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -35,8 +36,10 @@ def normalise_interactions(
             raise ValueError(f"interactions: keys must be (material, material) pairs, got {key!r}")
         for name in key:
             if name not in names:
+                close = difflib.get_close_matches(str(name), names, n=1, cutoff=0.55)
                 raise ValueError(
                     f"interactions: unknown material {name!r} in pair {key!r}; known: {names}"
+                    + (f"; did you mean {close[0]!r}?" if close else "")
                 )
         if not isinstance(inter, Interaction):
             inter = Interaction.model_validate(inter)
