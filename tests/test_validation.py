@@ -256,6 +256,8 @@ def inside(draw):
     b = p.bounds
     hi = min(b.high, 1e12)
     lo = max(b.low, -1e12)
+    if lo == 0.0 and b.low_open:  # not 5e-324: E / (2 (1 + ν)) would underflow to G = 0
+        lo = 1e-100
     v = draw(st.floats(lo, hi, exclude_min=b.low_open and lo == b.low,
                        exclude_max=b.high_open and hi == b.high,
                        allow_nan=False, allow_infinity=False))

@@ -144,8 +144,7 @@ def _missing_message(source: str, where: str, key, present: list) -> str:
     else:
         what = f"[{key}] table"
         has = f"its tables: {', '.join(str(k) for k in shown if k not in ('name', 'description'))}"
-    return (f"{source or 'the preset'} has no {what}, which this run needs; {has}"
-            + _did_you_mean(str(key), shown))
+    return f"{source or 'the preset'} has no {what}, which this run needs; {has}"
 
 
 class PairTable(dict):
@@ -198,7 +197,8 @@ def load_preset(name_or_path: str | Path = "broccoli") -> dict[str, Any]:
     problems = check_preset(data)
     if problems:
         raise PresetError(f"{label}: " + (problems[0] if len(problems) == 1 else
-                                          "\n- " + "\n- ".join(problems)))
+                                          f"{len(problems)} problems\n- "
+                                          + "\n- ".join(problems)))
     data["_path"] = str(path)
     return wrap_preset(data, label)
 
@@ -246,7 +246,9 @@ def _record_problems(table: str, key: str, vals: Mapping) -> list[str]:
         for err in exc.errors():
             loc = ".".join(str(p) for p in err["loc"])
             msg = str(err["msg"]).removeprefix("Value error, ")
-            if err["type"] == "extra_forbidden":
+            if err["type"] == "missing":
+                out.append(f"{loc!r} is missing")
+            elif err["type"] == "extra_forbidden":
                 fields = [f for f in record.model_fields if f != "name"]
                 out.append(f"unknown key {loc!r}" + _did_you_mean(loc, fields)
                            + f" ({_WHAT[table]} has: {', '.join(fields)})")
