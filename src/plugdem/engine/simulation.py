@@ -15,6 +15,7 @@ Example:
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import sys
@@ -53,7 +54,9 @@ class SimulationError(RuntimeError):
     """A simulation stopped because its state became invalid.
 
     Attributes: ``step``, ``time``, ``particle_id``, ``cause`` (``nan``, ``escape``,
-    ``speed``) and ``checkpoint`` (path of the state written for inspection, or None).
+    ``speed``) and ``checkpoint``: the path of a checkpoint of the last good state (the
+    start of the failing chunk, in the format of :meth:`Simulation.save`; restart or
+    inspect it with ``Simulation.load(path)``), or None if it could not be written.
     """
 
     def __init__(self, message, *, step, time, particle_id, cause, checkpoint=None):
@@ -68,6 +71,92 @@ class SimulationError(RuntimeError):
 SMALL_SYSTEM = 2000  # particles: below this a simulation with threads=None runs on one thread
 
 _CAUSES = {I.STATUS_NAN: "nan", I.STATUS_ESCAPE: "escape", I.STATUS_SPEED: "speed"}
+
+# particle, list and bond arrays the compiled step (or a rebuild) changes in place; the
+# others are only ever replaced, so a snapshot keeps references to them
+_PARTICLE_INPLACE = ("x", "v", "w", "f", "t", "roll_s")
+_LIST_INPLACE = ("hist", "rhist", "pf", "pt", "pr", "pact", "whist", "wrhist", "wforce",
+                 "wtorque", "sgeom", "sstate", "wdist0", "prims", "wall_center", "wall_rot",
+                 "wall_disp", "wall_f", "wall_t")
+_BOND_INPLACE = ("state", "status")
+# the simulation's own attributes a chunk may change (kept by a snapshot)
+_SIM_STATE = ("step_count", "rebuild_count", "_lists_valid", "_map_to_list", "_x_ref",
+              "_blocks", "_lo", "_hi", "removed_ids")
+_INPLACE = tuple([("particles", k) for k in _PARTICLE_INPLACE] + [("lists", k) for k in
+                 _LIST_INPLACE] + [("bonds", k) for k in _BOND_INPLACE])
+_failure_counter = itertools.count()
+
+
+class _Snapshot:
+    """The state at the start of a chunk, kept so a failure can save its last good state.
+
+    Taken before every chunk of compiled steps. The arrays the steps change in place are
+    copied, all float64 ones into one flat buffer and the one-byte ones into another,
+    with one ``np.concatenate`` each (buffers reused from chunk to chunk, grown by a
+    quarter when too small); everything else — only ever replaced, by rebuilds and
+    removals, never changed in place — is kept by reference. The copy is memory
+    bandwidth (about 0.05–0.1 of one step's time for thousands of particles), once per
+    chunk; the few dozen Python operations around it cost some 20 µs.
+    """
+
+    def __init__(self):
+        self._fbuf = np.empty(0)
+        self._bbuf = np.empty(0, dtype=np.uint8)
+        self._data: dict | None = None
+        self._src: list = []  # the arrays of the last layout (kept alive: ids stay unique)
+        self._ids: tuple = ()
+        self._items: list = []
+        self._floats: list = []
+        self._raw: list = []
+
+    def _layout(self, arrays: list) -> None:
+        """Where each array goes in the buffers (redone when an array was replaced)."""
+        items, floats, raw = [], [], []
+        fo = bo = 0
+        for (group, k), a in zip(_INPLACE, arrays, strict=True):
+            if a is None or a.size == 0:
+                continue
+            if a.dtype == np.float64:
+                floats.append(a.reshape(-1))
+                items.append((group, k, a.shape, a.dtype, 0, fo))
+                fo += a.size
+            else:
+                raw.append(a.reshape(-1).view(np.uint8))
+                items.append((group, k, a.shape, a.dtype, 1, bo))
+                bo += a.nbytes
+        if self._fbuf.shape[0] < fo:
+            self._fbuf = np.empty(fo + fo // 4 + 64)
+        if self._bbuf.shape[0] < bo:
+            self._bbuf = np.empty(bo + bo // 4 + 64, dtype=np.uint8)
+        self._fview, self._bview = self._fbuf[:fo], self._bbuf[:bo]
+        self._src, self._items, self._floats, self._raw = arrays, items, floats, raw
+
+    def take(self, sim: Simulation) -> None:
+        data = sim._capture()
+        arrays = [data[g].get(k) for g, k in _INPLACE]
+        ids = tuple(map(id, arrays))  # unique: the last layout keeps its arrays alive
+        if ids != self._ids:
+            self._layout(arrays)
+            self._ids = ids
+        if self._floats:
+            np.concatenate(self._floats, out=self._fview)
+        if self._raw:
+            np.concatenate(self._raw, out=self._bview)
+        self._data = data
+
+    def state(self) -> dict | None:
+        """The snapshot as a :meth:`Simulation._capture` (copied arrays as views of the
+        buffers: valid until the next ``take``)."""
+        if self._data is None:
+            return None
+        out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in self._data.items()}
+        for group, k, shape, dtype, kind, off in self._items:
+            if kind == 0:
+                out[group][k] = self._fbuf[off:off + int(np.prod(shape))].reshape(shape)
+            else:
+                n = int(np.prod(shape)) * dtype.itemsize
+                out[group][k] = self._bbuf[off:off + n].view(dtype).reshape(shape)
+        return out
 
 
 class Simulation:
@@ -92,7 +181,8 @@ class Simulation:
         threads: numba threads for this simulation (``None``: all cores, or one for fewer
             than ``SMALL_SYSTEM`` particles, where waking threads costs more than it saves).
         wall_record_every: steps between samples of each wall's history.
-        failure_dir: where the state is written when a run fails (default: a
+        failure_dir: where a checkpoint of the last good state is written when a run
+            fails, one file per failure, ``failure-step{N}-{pid}-{k}.npz`` (default: a
             ``plugdem-failures`` folder in the system temp dir).
         bonds: bond parameters per bondable material pair, ``{(a, b): BondSpec}``
             (Hertz-Mindlin with Bonding); bonds are made by :meth:`create_bonds` or
@@ -178,6 +268,7 @@ class Simulation:
         self.local_damping = float(local_damping)
         self._bonds = BondSet()
         self._bond_time: float | None = None
+        self._snapshot = _Snapshot()  # the state at the start of the current chunk
         self.rng: np.random.Generator | None = None
 
     # ------------------------------------------------------------------ building
@@ -906,6 +997,8 @@ class Simulation:
             # region exceeds the work shared (results are thread-count independent)
             numba.set_num_threads(1 if len(self._state) < SMALL_SYSTEM else
                                   numba.config.NUMBA_NUM_THREADS)
+        if len(self._state):
+            self._snapshot.take(self)
         done = 0
         while done < n_steps:
             if len(self._state) == 0:
@@ -978,23 +1071,78 @@ class Simulation:
             "speed": f"its speed exceeded max_speed={self.max_speed} m/s (runaway energy: "
                      "time step too large for the stiffness, or overlapping insertion)",
         }[cause]
-        path = self._write_failure_state()
+        path, good_step = self._write_failure_state()
+        saved = (f"The last good state (step {good_step}, the start of the failing chunk) "
+                 f"is saved in the checkpoint {path}; load it with Simulation.load(path)"
+                 if path else "No checkpoint could be written (see failure_dir)")
         raise SimulationError(
             f"simulation stopped at step {self.step_count} (t={self.time:.6g} s): particle "
-            f"id {pid} at {pos} with velocity {vel}: {why}. State written to {path}",
+            f"id {pid} at {pos} with velocity {vel}: {why}. {saved}",
             step=self.step_count, time=self.time, particle_id=pid, cause=cause, checkpoint=path)
 
-    def _write_failure_state(self) -> str | None:
+    def _write_failure_state(self) -> tuple[str | None, int | None]:
+        """Save the state at the start of the failing chunk as a checkpoint.
+
+        The file, ``failure-step{N}-{pid}-{k}.npz`` in ``failure_dir`` (N the failing
+        step, k a counter of this process), is a checkpoint like :meth:`save`'s: load it
+        with ``Simulation.load``. A name is never reused (claimed with an exclusive
+        create). The simulation itself stays in its failed state. Returns (path, step
+        of the saved state), or (None, None) when it cannot be written.
+        """
+        snap = self._snapshot.state()
+        if snap is None:
+            return None, None
+        folder = self.failure_dir or os.path.join(tempfile.gettempdir(), "plugdem-failures")
+        path = None
         try:
-            folder = self.failure_dir or os.path.join(tempfile.gettempdir(), "plugdem-failures")
             os.makedirs(folder, exist_ok=True)
-            path = os.path.join(folder, f"failure-step{self.step_count}-{os.getpid()}.npz")
-            tmp = path + ".tmp.npz"
-            np.savez(tmp, time=self.time, step=self.step_count, **self._state.arrays())
-            os.replace(tmp, path)
-            return path
-        except OSError:
-            return None
+            while True:
+                path = os.path.join(folder, f"failure-step{self.step_count}-{os.getpid()}-"
+                                            f"{next(_failure_counter)}.npz")
+                try:
+                    os.close(os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+                    break
+                except FileExistsError:
+                    continue
+            failed = self._capture()
+            self._install(snap)
+            try:
+                self.save(path)
+            finally:
+                self._install(failed)
+            return path, int(snap["sim"]["step_count"])
+        except Exception as exc:  # never hide the simulation's own error behind this one
+            warnings.warn(f"the failure checkpoint could not be written to {folder}: {exc!r}",
+                          stacklevel=4)
+            if path is not None and os.path.exists(path) and os.path.getsize(path) == 0:
+                os.remove(path)
+            return None, None
+
+    def _capture(self) -> dict:
+        """References to the mutable state of the simulation (see :class:`_Snapshot`)."""
+        st, B = self._state, self._bonds
+        d = self.__dict__
+        return {"particles": st.__dict__.copy(), "lists": self._lists.copy(),
+                "bonds": B.__dict__.copy(), "n_breaks": len(B.breaks),
+                "walls": [(w.center, w.rotation, w.force, w.torque) for w in self._wall_list],
+                "sim": {k: d.get(k) for k in _SIM_STATE}, "n_removed": len(self.removed_ids)}
+
+    def _install(self, snap: dict) -> None:
+        """Put a :meth:`_capture` back (the arrays themselves, not copies)."""
+        self._state.__dict__.update(snap["particles"])
+        self._lists = snap["lists"].copy()
+        B = self._bonds
+        B.__dict__.update(snap["bonds"])
+        if len(B.breaks) != snap["n_breaks"]:
+            B.breaks = B.breaks[:snap["n_breaks"]]
+        for w, (c, r, f, t) in zip(self._wall_list, snap["walls"], strict=True):
+            w.center, w.rotation, w.force, w.torque = c, r, f, t
+        for k, v in snap["sim"].items():
+            if v is not None or k == "_map_to_list":
+                setattr(self, k, v)
+        if len(self.removed_ids) != snap["n_removed"]:
+            self.removed_ids = self.removed_ids[:snap["n_removed"]]
+        self._id_order_cache = None
 
     # ------------------------------------------------------------------ checkpoints, output
     def save(self, path) -> str:
