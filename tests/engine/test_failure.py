@@ -97,3 +97,67 @@ def test_failure_checkpoint_across_rebuilds_and_bond_breaks(tmp_path):
     np.testing.assert_array_equal(back.particles.angular_velocities,
                                   sim.particles.angular_velocities)
     assert [b.__dict__ for b in back.bonds.breaks] == [b.__dict__ for b in sim.bonds.breaks]
+
+
+def rolling_ball(domain=None, radius=2e-3, speed=1.0, **kw):
+    """A sphere rolling without slip at ``speed`` along +x on an infinite plane (no
+    rolling friction): it keeps its speed."""
+    inter = {("glass", "glass"): Interaction(restitution=0.5, static_friction=0.3),
+             ("glass", "steel"): Interaction(restitution=0.6, static_friction=0.4)}
+    sim = Simulation([GLASS, STEEL], inter, domain=domain, **kw)
+    sim.add_particles([[0, 0, radius]], radius, "glass", velocities=[[speed, 0, 0]],
+                      angular_velocities=[[0, speed / radius, 0]])
+    sim.add_plane([0, 0, 0], [0, 0, 1], material="steel", name="floor")
+    return sim
+
+
+def test_default_domain_grows_with_a_rolling_ball():
+    """Without a user domain, a ball rolling ten times the initial box's size goes on
+    rolling: the domain grows (it used to stop the run after a few millimetres)."""
+    sim = rolling_ball()
+    sim.step(1)
+    size0 = float(sim._hi[0] - sim._lo[0])
+    duration = 10 * size0 / 1.0
+    sim.run(duration=duration)
+    x = sim.particles.positions[0]
+    assert x[0] == pytest.approx(1.0 * sim.time, rel=1e-3)
+    assert abs(x[1]) < 1e-9 and x[2] == pytest.approx(2e-3, abs=1e-6)
+    assert np.linalg.norm(sim.particles.velocities[0]) == pytest.approx(1.0, rel=1e-3)
+    assert sim.domain_growths >= 1 and sim._hi[0] > x[0]
+    assert sim._hi[1] - sim._lo[1] == pytest.approx(size0)  # grown along x only
+
+
+def test_grown_domain_survives_a_checkpoint(tmp_path):
+    a = rolling_ball()
+    a.run(steps=30000)
+    b = rolling_ball()
+    b.run(steps=12345)
+    c = Simulation.load(b.save(tmp_path / "roll.npz"))
+    assert c.domain_growths == b.domain_growths >= 1
+    c.run(steps=30000 - 12345)
+    np.testing.assert_array_equal(a.particles.positions, c.particles.positions)
+    assert c.domain_growths == a.domain_growths
+
+
+def test_user_domain_still_stops_or_removes(tmp_path):
+    sim = rolling_ball(domain=((-0.01, -0.01, -0.01), (0.01, 0.01, 0.01)),
+                       failure_dir=str(tmp_path))
+    with pytest.raises(SimulationError, match="left the domain") as info:
+        sim.run(duration=0.05)
+    assert info.value.cause == "escape" and 0.008 < sim.particles.positions[0, 0] < 0.0101
+    sim = rolling_ball(domain=((-0.01, -0.01, -0.01), (0.01, 0.01, 0.01)), on_escape="remove")
+    sim.run(duration=0.05)
+    assert len(sim.particles) == 0 and sim.removed_ids == [0]
+
+
+def test_domain_growth_is_capped(tmp_path):
+    """A runaway sphere (no gravity, 50 m/s) grows the domain up to its cap, then stops the
+    run naming the cap."""
+    sim = rolling_ball(speed=1.0, gravity=(0, 0, 0), failure_dir=str(tmp_path))
+    sim.set_velocities([[50.0, 0, 0]])
+    sim.max_domain_growth = 30.0
+    with pytest.raises(SimulationError, match="grow the domain beyond") as info:
+        sim.run(duration=1.0)
+    assert info.value.cause == "escape"
+    size0 = sim._domain0
+    assert np.all(sim._hi - sim._lo <= 30.0 * size0.max() + 1e-12)

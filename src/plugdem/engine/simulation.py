@@ -69,6 +69,9 @@ class SimulationError(RuntimeError):
 
 
 SMALL_SYSTEM = 2000  # particles: below this a simulation with threads=None runs on one thread
+#: without a user domain, the domain grows up to this factor × the initial domain's largest
+#: side (per side); a particle going further stops the run
+MAX_DOMAIN_GROWTH = 1000.0
 
 _CAUSES = {I.STATUS_NAN: "nan", I.STATUS_ESCAPE: "escape", I.STATUS_SPEED: "speed"}
 
@@ -81,7 +84,7 @@ _LIST_INPLACE = ("hist", "rhist", "pf", "pt", "pr", "pact", "whist", "wrhist", "
 _BOND_INPLACE = ("state", "status")
 # the simulation's own attributes a chunk may change (kept by a snapshot)
 _SIM_STATE = ("step_count", "rebuild_count", "_lists_valid", "_map_to_list", "_x_ref",
-              "_blocks", "_lo", "_hi", "removed_ids")
+              "_blocks", "_lo", "_hi", "removed_ids", "domain_growths")
 _INPLACE = tuple([("particles", k) for k in _PARTICLE_INPLACE] + [("lists", k) for k in
                  _LIST_INPLACE] + [("bonds", k) for k in _BOND_INPLACE])
 _failure_counter = itertools.count()
@@ -176,7 +179,10 @@ class Simulation:
         skin: Verlet skin (m); ``None`` → 0.4 × the smallest particle radius.
         domain: ``(lo, hi)`` corners (m). Particles leaving it stop the run (or are
             removed, ``on_escape="remove"``). ``None`` → the bounding box of particles
-            and bounded walls at the first run, enlarged by half its size on each side.
+            and bounded walls at the first run, enlarged by half its size on each side,
+            which grows when a particle leaves it (see :meth:`_grow_domain`; no particle
+            is removed or stops the run for leaving it, up to ``max_domain_growth`` ×
+            its initial largest side).
         max_speed: a particle faster than this (m/s) stops the run as unstable.
         threads: numba threads for this simulation (``None``: all cores, or one for fewer
             than ``SMALL_SYSTEM`` particles, where waking threads costs more than it saves).
@@ -269,6 +275,9 @@ class Simulation:
         self._bonds = BondSet()
         self._bond_time: float | None = None
         self._snapshot = _Snapshot()  # the state at the start of the current chunk
+        self.domain_growths = 0  # times the default domain grew to keep a particle
+        self.max_domain_growth = MAX_DOMAIN_GROWTH
+        self._domain0: np.ndarray | None = None  # size of the initial default domain
         self.rng: np.random.Generator | None = None
 
     # ------------------------------------------------------------------ building
@@ -726,6 +735,42 @@ class Simulation:
         size = np.maximum(hi - lo, 4 * float(st.radius.max()))
         self._lo = lo - 0.5 * size
         self._hi = hi + 0.5 * size
+        self._domain0 = self._hi - self._lo
+
+    def _grow_domain(self, culprit: int) -> None:
+        """Enlarge the default domain (no user domain) to hold a particle that left it.
+
+        On each side some particle crossed, the new bound lies beyond the outermost
+        particle by half the domain's current size along that axis (so the size at
+        least 1.5-folds where it grows and a steady drift needs few growths); the other
+        sides stay. The neighbour lists are rebuilt over the new box before the next
+        step. A side longer than ``max_domain_growth`` × the initial domain's largest
+        side stops the run (``SimulationError``, cause ``escape``), so a runaway
+        particle cannot grow it for ever; NaN and runaway speeds are caught before
+        (causes ``nan``, ``speed``). The cell grid spans the whole domain (its cell
+        count capped), so a domain grown far beyond a dense region makes rebuilds of
+        that region slower.
+        """
+        st = self._state
+        lo_p = (st.x - st.radius[:, None]).min(axis=0)
+        hi_p = (st.x + st.radius[:, None]).max(axis=0)
+        size = self._hi - self._lo
+        out_lo = st.x.min(axis=0) < self._lo
+        out_hi = st.x.max(axis=0) > self._hi
+        lo = np.where(out_lo, lo_p - 0.5 * size, self._lo)
+        hi = np.where(out_hi, hi_p + 0.5 * size, self._hi)
+        d0 = self._domain0 if self._domain0 is not None else size
+        cap = self.max_domain_growth * float(np.max(d0))
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
+                and np.all(hi - lo <= cap)):
+            self._fail(I.STATUS_ESCAPE, culprit, why=(
+                f"it left the domain lo={self._lo.tolist()} hi={self._hi.tolist()}, and "
+                f"keeping it would grow the domain beyond {self.max_domain_growth:g} × "
+                f"its initial largest side ({cap:.6g} m, sim.max_domain_growth): a "
+                f"runaway particle? Give Simulation(domain=...) to bound the run"))
+        self._lo, self._hi = lo, hi
+        self.domain_growths += 1
+        self._lists_valid = False
 
     def _pack_walls(self) -> None:
         walls = self._wall_list
@@ -1047,6 +1092,9 @@ class Simulation:
             if status == I.STATUS_REBUILD:
                 self._lists_valid = False
             elif status != I.STATUS_DONE:
+                if status == I.STATUS_ESCAPE and self._domain_user is None:
+                    self._grow_domain(culprit)
+                    continue
                 if status == I.STATUS_ESCAPE and self.on_escape == "remove":
                     self._remove_escaped()
                     continue
@@ -1059,13 +1107,13 @@ class Simulation:
         self.removed_ids.extend(self._state.ids[out].tolist())
         self._keep(~out)
 
-    def _fail(self, status, culprit):
+    def _fail(self, status, culprit, why: str | None = None):
         st = self._state
         pid = int(st.ids[culprit])
         cause = _CAUSES.get(int(status), "unknown")
         pos = st.x[culprit].tolist()
         vel = st.v[culprit].tolist()
-        why = {
+        why = why or {
             "nan": "its state became NaN/inf (unstable time step or invalid parameters)",
             "escape": f"it left the domain lo={self._lo.tolist()} hi={self._hi.tolist()}",
             "speed": f"its speed exceeded max_speed={self.max_speed} m/s (runaway energy: "

@@ -23,7 +23,8 @@ FORMAT_VERSION = 1
 
 _SIM_SCALARS = ("_dt_user", "_dt", "_skin_user", "max_speed", "threads", "on_escape",
                 "wall_record_every", "failure_dir", "step_count", "_time0", "rebuild_count",
-                "_prepared", "_lists_valid", "_walls_dirty", "local_damping")
+                "_prepared", "_lists_valid", "_walls_dirty", "local_damping",
+                "domain_growths", "max_domain_growth")
 
 
 def _array_or_none(a):
@@ -57,6 +58,7 @@ def save_checkpoint(sim, path: str | os.PathLike) -> Path:
         "skin": getattr(sim, "_skin", None),
         "lo": getattr(sim, "_lo", np.zeros(3)).tolist() if hasattr(sim, "_lo") else None,
         "hi": getattr(sim, "_hi", np.zeros(3)).tolist() if hasattr(sim, "_hi") else None,
+        "domain0": None if getattr(sim, "_domain0", None) is None else sim._domain0.tolist(),
         "bonds": sim._bonds.config(),
         "bond_specs": [[a, b, sp.model_dump()] for (a, b), sp in sim.bond_specs.items()],
         "bond_time": sim._bond_time,
@@ -155,6 +157,9 @@ def load_checkpoint(path: str | os.PathLike):
         sim._skin = config["skin"]
     if config["lo"] is not None:
         sim._lo, sim._hi = np.array(config["lo"]), np.array(config["hi"])
+        if dom is None:  # the default domain; older files: it has not grown yet
+            d0 = config.get("domain0")
+            sim._domain0 = np.array(d0) if d0 is not None else sim._hi - sim._lo
     for k, cfg in enumerate(config["walls"]):
         g = lambda f, k=k: z[f"walls/{k}/{f}"]
         w = Wall(cfg["name"], cfg["material"], cfg["kind"], g("prim_types"), g("prim_ref"),
