@@ -925,6 +925,13 @@ class Simulation:
             vtk: a ``plugdem.io.vtk.VTKSeries`` (or a folder name) to write a frame into
                 every ``vtk_every`` steps (default: 20 frames over the run), and at the end.
 
+        The steps run in chunks of compiled steps cut at the multiples of ``every``,
+        ``check_every``, ``vtk_every``, each motion's ``every`` and
+        ``wall_record_every``; the results do not depend on the cuts (wall motions are
+        updated at their own multiples only, see :meth:`_update_motions`), so a run
+        split into several calls, or restarted from a checkpoint, is bit for bit the
+        same.
+
         Returns the number of steps taken.
         """
         self._prepare()
