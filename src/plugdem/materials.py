@@ -177,6 +177,11 @@ class Interaction(_Record):
     * ``rolling_damping`` η_r (EPSD only): dashpot ratio of the rolling spring.
     * ``rolling_stiffness_factor`` (EPSD only): k_r = factor · k_n μ_r² R*², 2.25 in
       Ai et al. (2011) 3-D.
+    * Cohesion (``plugdem.engine.laws.cohesion``), at most one of:
+      ``surface_energy`` γ (J/m²) > 0 — JKR as EDEM's "Hertz-Mindlin with JKR Cohesion"
+      (pull-off 3πγR*, attraction across gaps up to EDEM's cut-off);
+      ``cohesion_energy_density`` k (J/m³) > 0 — simplified JKR as LIGGGHTS
+      ``cohesion sjkr`` (−k × the spheres' intersection area, in contact only).
     """
 
     restitution: float = Field(ge=0.0, le=1.0, description="coefficient of restitution e")
@@ -186,6 +191,27 @@ class Interaction(_Record):
     rolling_model: RollingModel = "edem_standard"
     rolling_damping: float = Field(default=0.3, ge=0.0, le=10.0, description="EPSD η_r")
     rolling_stiffness_factor: float = Field(default=2.25, gt=0.0, description="EPSD k_r prefactor")
+    surface_energy: float = Field(default=0.0, ge=0.0, le=100.0,
+                                  description="JKR surface energy γ, J/m² (0: no JKR)")
+    cohesion_energy_density: float = Field(default=0.0, ge=0.0, le=1e9,
+                                           description="SJKR cohesion energy density k, "
+                                                       "J/m³ (0: none)")
+
+    @model_validator(mode="after")
+    def _one_cohesion(self) -> Interaction:
+        if self.surface_energy > 0 and self.cohesion_energy_density > 0:
+            raise ValueError(
+                f"give at most one cohesion law: surface_energy={self.surface_energy} (JKR) "
+                f"and cohesion_energy_density={self.cohesion_energy_density} (SJKR) are both "
+                "> 0")
+        return self
+
+    @property
+    def cohesion(self) -> str:
+        """``"jkr"``, ``"sjkr"`` or ``"none"``."""
+        if self.surface_energy > 0:
+            return "jkr"
+        return "sjkr" if self.cohesion_energy_density > 0 else "none"
 
     @property
     def beta(self) -> float:

@@ -30,7 +30,10 @@ SQRT_5_6 = math.sqrt(5.0 / 6.0)
 
 # column layout of the material-pair table built by ``plugdem.engine.params``
 P_ESTAR, P_GSTAR, P_BETA, P_MU_S, P_MU_R, P_ROLL_MODEL, P_ETA_R, P_KR_FACTOR = range(8)
-N_PAIR_PARAMS = 8
+# cohesion (plugdem.engine.laws.cohesion): model code, its parameter (JKR γ J/m², SJKR
+# k J/m³) and, for JKR, the cut-off overlap per R*^{1/3}: δ_c = P_COH_CUT · R*^{1/3} ≤ 0
+P_COH_MODEL, P_COH_PARAM, P_COH_CUT = 8, 9, 10
+N_PAIR_PARAMS = 11
 
 ROLL_NONE, ROLL_EDEM, ROLL_CDT, ROLL_EPSD = 0, 1, 2, 3
 
@@ -38,7 +41,7 @@ ROLL_NONE, ROLL_EDEM, ROLL_CDT, ROLL_EPSD = 0, 1, 2, 3
 @njit(cache=True)
 def hertz_mindlin(
     nx, ny, nz, delta, ux, uy, uz, r_star, m_star, e_star, g_star, beta, mu_s,
-    hx, hy, hz, dt, keep_norm, clamp, bound_total,
+    hx, hy, hz, dt, keep_norm, clamp, bound_total, f_add=0.0, f_bound=-1.0,
 ):
     """One Hertz-Mindlin (no slip) contact step.
 
@@ -55,10 +58,15 @@ def hertz_mindlin(
         keep_norm: rotate ξ to the tangent plane keeping its length (else plain projection).
         clamp: forbid a net attractive normal force.
         bound_total: bound friction by μ|F_n| instead of μ F_ne.
+        f_add: a cohesion law's change of the elastic normal force (N, attractive < 0);
+            0 for plain Hertz-Mindlin.
+        f_bound: the normal force that bounds friction (and scales rolling resistance)
+            when ≥ 0 — a cohesion law's repulsive part; < 0: F_ne.
 
     Returns:
         (fx, fy, fz, ftx, fty, ftz, f_ne, hx, hy, hz): total force on i, its tangential
-        part, the elastic normal force, and the updated history ξ.
+        part, the normal force that bounds friction (F_ne without cohesion), and the
+        updated history ξ.
     """
     a = math.sqrt(r_star * delta)
     f_ne = (4.0 / 3.0) * e_star * a * delta  # = 4/3 E* sqrt(R*) δ^1.5
@@ -66,9 +74,12 @@ def hertz_mindlin(
     s_t = 8.0 * g_star * a
     un = ux * nx + uy * ny + uz * nz
     c_n = -2.0 * SQRT_5_6 * beta * math.sqrt(s_n * m_star)
-    f_n = f_ne + c_n * un
-    if clamp and f_n < 0.0:
-        f_n = 0.0
+    f_el = f_ne + f_add
+    f_n = f_el + c_n * un
+    if clamp and f_n < min(f_el, 0.0):  # damping never pulls harder than the law
+        f_n = min(f_el, 0.0)
+    if f_bound >= 0.0:
+        f_ne = f_bound
     utx = ux - un * nx
     uty = uy - un * ny
     utz = uz - un * nz

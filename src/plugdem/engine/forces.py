@@ -23,6 +23,7 @@ from numba import njit, prange
 
 from plugdem.engine import bondlaw as BL
 from plugdem.engine import contacts as C
+from plugdem.engine.laws import cohesion as J
 from plugdem.engine.walls import PRIM_TRI, primitive_query, triangle_beyond
 
 #: wall-slot state of a listed triangle skipped this step: out of reach, nothing stored
@@ -43,6 +44,16 @@ def contact_pass(
     has_rhist = rhist.shape[0] == hist.shape[0]
     has_wrhist = wrhist.shape[0] == whist.shape[0]
     has_bonds = bstate.shape[0] > 0
+    # any cohesive pair (JKR or SJKR)? the cohesion branches cost nothing without one
+    has_coh = False
+    has_jkr = False
+    for a in range(table.shape[0]):
+        for c in range(table.shape[1]):
+            code = table[a, c, C.P_COH_MODEL]
+            if code == J.COH_JKR or code == J.COH_SJKR:
+                has_coh = True
+            if code == J.COH_JKR:
+                has_jkr = True
     for i in prange(n):
         xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
         vi0, vi1, vi2 = v[i, 0], v[i, 1], v[i, 2]
@@ -68,7 +79,12 @@ def contact_pass(
             touching = dist2 < rs * rs
             b = pair_bond[k] if has_bonds else -1
             bonded = b >= 0 and bstatus[b] == 1
-            if not touching and not bonded:
+            gap_jkr = False  # apart, but within the JKR cut-off: attraction only
+            if has_jkr and not touching:
+                if table[mati, mat[j], C.P_COH_MODEL] == J.COH_JKR:
+                    reach = rs - table[mati, mat[j], C.P_COH_CUT] * (ri * rj / rs) ** (1.0 / 3.0)
+                    gap_jkr = dist2 < reach * reach
+            if not touching and not bonded and not gap_jkr:
                 # most listed pairs are apart and stay apart: clear their slots once
                 if pact[k]:
                     pact[k] = 0
@@ -108,11 +124,25 @@ def contact_pass(
                 mj = m[j]
                 r_star = ri * rj / rs
                 m_star = mi * mj / (mi + mj)
+                f_add = 0.0
+                f_bound = -1.0
+                if has_coh:
+                    coh = table[mati, matj, C.P_COH_MODEL]
+                    if coh == J.COH_JKR:
+                        e_star = table[mati, matj, C.P_ESTAR]
+                        gam = table[mati, matj, C.P_COH_PARAM]
+                        a_j = J.jkr_contact_radius(delta, r_star, e_star, gam)
+                        f_add = (J.jkr_force(a_j, r_star, e_star, gam)
+                                 - (4.0 / 3.0) * e_star * math.sqrt(r_star * delta) * delta)
+                        f_bound = J.jkr_repulsive_part(a_j, r_star, e_star)
+                    elif coh == J.COH_SJKR:
+                        f_add = -table[mati, matj, C.P_COH_PARAM] * J.intersection_area(
+                            dist, ri, rj)
                 (cfx, cfy, cfz, ftx, fty, ftz, f_ne, h0, h1, h2) = C.hertz_mindlin(
                     nx, ny, nz, delta, ux, uy, uz, r_star, m_star, table[mati, matj, C.P_ESTAR],
                     table[mati, matj, C.P_GSTAR], table[mati, matj, C.P_BETA],
                     table[mati, matj, C.P_MU_S], hist[k, 0], hist[k, 1], hist[k, 2], dt,
-                    keep_norm, clamp, bound_total,
+                    keep_norm, clamp, bound_total, f_add, f_bound,
                 )
                 hist[k, 0] = h0
                 hist[k, 1] = h1
@@ -163,7 +193,7 @@ def contact_pass(
                     tjx -= rx
                     tjy -= ry
                     tjz -= rz
-            else:  # a bond holds the pair together across a gap: no contact force
+            else:  # apart: a bond or JKR's attraction across the gap; no contact history
                 hist[k, 0] = 0.0
                 hist[k, 1] = 0.0
                 hist[k, 2] = 0.0
@@ -174,6 +204,16 @@ def contact_pass(
                 cfx = 0.0
                 cfy = 0.0
                 cfz = 0.0
+                if gap_jkr:  # F(a(δ)) < 0 along n, δ = rs − d < 0; no damping, no F_t
+                    matj = mat[j]
+                    r_star = ri * rj / rs
+                    e_star = table[mati, matj, C.P_ESTAR]
+                    gam = table[mati, matj, C.P_COH_PARAM]
+                    f_j = J.jkr_force(J.jkr_contact_radius(delta, r_star, e_star, gam),
+                                      r_star, e_star, gam)
+                    cfx = -f_j * nx
+                    cfy = -f_j * ny
+                    cfz = -f_j * nz
                 tix = 0.0
                 tiy = 0.0
                 tiz = 0.0
@@ -320,6 +360,12 @@ def contact_pass(
         n_tri = 0
         disp_i = -1.0  # |x_i − x_ref_i|, computed when first needed
         far = ri * (1.0 + 1e-9)
+        if has_jkr:  # JKR reaches across a gap: widen the skip bound by the largest cut-off
+            cut_min = 0.0
+            for c in range(table.shape[1]):
+                if table[mati, c, C.P_COH_MODEL] == J.COH_JKR:
+                    cut_min = min(cut_min, table[mati, c, C.P_COH_CUT])
+            far = (ri - cut_min * ri ** (1.0 / 3.0)) * (1.0 + 1e-9)
         for q in range(q0, q1):
             pidx = wprim[q]
             # A listed triangle that was not touched last step (nothing stored in its slot)
@@ -351,7 +397,12 @@ def contact_pass(
             sgeom[q, 5] = qy
             sgeom[q, 6] = qz
             sgeom[q, 7] = region
-            if ri - dist > 0.0:
+            reach_w = 0.0  # how far beyond touching the wall still acts (JKR)
+            if has_jkr:
+                matw = wall_mat[prim_wall[pidx]]
+                if table[mati, matw, C.P_COH_MODEL] == J.COH_JKR:
+                    reach_w = -table[mati, matw, C.P_COH_CUT] * ri ** (1.0 / 3.0)
+            if ri + reach_w - dist > 0.0:
                 sstate[q] = 1
                 if prim_types[pidx] == PRIM_TRI:
                     n_tri += 1
@@ -430,11 +481,43 @@ def contact_pass(
             uy = vi1 - vwy + ai * (wi2 * nx - wi0 * nz)
             uz = vi2 - vwz + ai * (wi0 * ny - wi1 * nx)
             matw = wall_mat[wl]
+            f_add = 0.0
+            f_bound = -1.0
+            if has_coh:
+                coh = table[mati, matw, C.P_COH_MODEL]
+                e_star = table[mati, matw, C.P_ESTAR]
+                gam = table[mati, matw, C.P_COH_PARAM]
+                if coh == J.COH_JKR:
+                    a_j = J.jkr_contact_radius(delta, ri, e_star, gam)
+                    if delta <= 0.0:  # across the gap: F(a(δ)) < 0 along n only
+                        f_j = J.jkr_force(a_j, ri, e_star, gam)
+                        whist[q, 0] = 0.0
+                        whist[q, 1] = 0.0
+                        whist[q, 2] = 0.0
+                        if has_wrhist:
+                            wrhist[q, 0] = 0.0
+                            wrhist[q, 1] = 0.0
+                            wrhist[q, 2] = 0.0
+                        fx -= f_j * nx
+                        fy -= f_j * ny
+                        fz -= f_j * nz
+                        wforce[q, 0] = f_j * nx
+                        wforce[q, 1] = f_j * ny
+                        wforce[q, 2] = f_j * nz
+                        wtorque[q, 0] = (ly * nz - lz * ny) * f_j
+                        wtorque[q, 1] = (lz * nx - lx * nz) * f_j
+                        wtorque[q, 2] = (lx * ny - ly * nx) * f_j
+                        continue
+                    f_add = (J.jkr_force(a_j, ri, e_star, gam)
+                             - (4.0 / 3.0) * e_star * math.sqrt(ri * delta) * delta)
+                    f_bound = J.jkr_repulsive_part(a_j, ri, e_star)
+                elif coh == J.COH_SJKR:
+                    f_add = -gam * J.cap_area(delta, ri)
             (cfx, cfy, cfz, ftx, fty, ftz, f_ne, h0, h1, h2) = C.hertz_mindlin(
                 nx, ny, nz, delta, ux, uy, uz, ri, mi, table[mati, matw, C.P_ESTAR],
                 table[mati, matw, C.P_GSTAR], table[mati, matw, C.P_BETA],
                 table[mati, matw, C.P_MU_S], whist[q, 0], whist[q, 1], whist[q, 2], dt,
-                keep_norm, clamp, bound_total,
+                keep_norm, clamp, bound_total, f_add, f_bound,
             )
             whist[q, 0] = h0
             whist[q, 1] = h1

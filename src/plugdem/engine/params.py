@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from plugdem.engine import contacts as C
+from plugdem.engine.laws import cohesion as J
 from plugdem.materials import (
     ROLLING_MODEL_CODES,
     Interaction,
@@ -55,7 +56,8 @@ def pair_table(
 ) -> np.ndarray:
     """(n_mat, n_mat, N_PAIR_PARAMS) float64 table; NaN rows mark pairs without interaction.
 
-    Columns: E*, G*, β, μ_s, μ_r, rolling model code, η_r, k_r prefactor.
+    Columns: E*, G*, β, μ_s, μ_r, rolling model code, η_r, k_r prefactor, cohesion model
+    code, its parameter (γ or k), the JKR cut-off per R*^{1/3}.
     """
     n = len(materials)
     table = np.full((n, n, C.N_PAIR_PARAMS), np.nan)
@@ -74,4 +76,11 @@ def pair_table(
             row[C.P_ROLL_MODEL] = ROLLING_MODEL_CODES[model]
             row[C.P_ETA_R] = inter.rolling_damping
             row[C.P_KR_FACTOR] = inter.rolling_stiffness_factor
+            coh = inter.cohesion
+            row[C.P_COH_MODEL] = J.COHESION_MODEL_CODES[coh]
+            row[C.P_COH_PARAM] = (inter.surface_energy if coh == "jkr"
+                                  else inter.cohesion_energy_density)
+            # δ_c scales as R*^{1/3}: store δ_c(R* = 1 m), so the kernel takes one cbrt
+            row[C.P_COH_CUT] = (J.jkr_cutoff_overlap(1.0, row[C.P_ESTAR], inter.surface_energy)
+                                if coh == "jkr" else 0.0)
     return table
