@@ -197,7 +197,7 @@ def _load_builtin() -> None:
     import importlib
 
     for mod in ("repose", "slide", "direct_shear", "compression", "root_shear", "drop",
-                "standin"):
+                "standin", "transplant"):
         try:
             importlib.import_module(f"plugdem.experiments.{mod}")
         except ModuleNotFoundError as exc:
