@@ -41,8 +41,16 @@ from plugdem.runner import (
     Store,
     derive_seed,
 )
+from plugdem.runner.executors import Interrupted
 from plugdem.runner.lock import CampaignLock, CampaignLocked
-from plugdem.runner.store import STORE_NAME, dumps, now
+from plugdem.runner.store import (
+    STORE_NAME,
+    StoreError,
+    dumps,
+    folder_is_read_only,
+    now,
+    read_only_message,
+)
 
 PRESET_NAME = "calibrated_preset.toml"
 
@@ -246,6 +254,7 @@ class Campaign:
         self.preset: dict[str, Any] = {}
         self.store: Store | None = None
         self.runner: Runner | None = None
+        self.interrupt_message = ""
 
     # ---- set-up -----------------------------------------------------------------------
     def base_params(self, block: CalibrationBlock) -> dict[str, float]:
@@ -297,8 +306,21 @@ class Campaign:
     def _open_store(self) -> Store:
         path = self.out_dir / STORE_NAME
         existed = path.exists()
-        store = Store(path)
+        lost = CampaignInputError(
+            f"{self.out_dir} holds run folders (runs/) but no campaign store: the store "
+            f"was lost or emptied; rebuild it from the run folders with `plugdem status "
+            f"{self.out_dir} --rebuild-store`, then rerun with --resume")
+        has_runs = any(d.is_dir() for d in (self.out_dir / "runs").glob("*/*"))
+        if not existed and has_runs:
+            raise lost
+        try:
+            store = Store(path)
+        except StoreError as exc:
+            raise CampaignInputError(str(exc)) from None
         meta = store.meta()
+        if "plan_name" not in meta and has_runs and not store.counts():
+            store.close()
+            raise lost
         if existed and "plan_name" in meta:
             if not self.resume:
                 n = sum(sum(c.values()) for c in store.counts().values())
@@ -306,7 +328,8 @@ class Campaign:
                 raise CampaignInputError(
                     f"{self.out_dir} already holds campaign {meta['plan_name']!r} ({n} runs "
                     "recorded); pass --resume to continue it, or choose another --out")
-            if meta.get("quick") != str(self.quick).lower():
+            if meta.get("quick") in ("true", "false") and \
+                    meta["quick"] != str(self.quick).lower():
                 store.close()
                 was = "with" if meta.get("quick") == "true" else "without"
                 raise CampaignInputError(
@@ -324,6 +347,8 @@ class Campaign:
         (:class:`~plugdem.runner.lock.CampaignLock`) is held until this returns, and a
         second coordinator gets :class:`CampaignInputError` at once."""
         self.prepare()
+        if self.out_dir.exists() and folder_is_read_only(self.out_dir):
+            raise CampaignInputError(read_only_message(self.out_dir))
         self.out_dir.mkdir(parents=True, exist_ok=True)
         lock = CampaignLock(self.out_dir)
         try:
@@ -332,8 +357,34 @@ class Campaign:
             raise CampaignInputError(str(exc)) from None
         try:
             return self._run()
+        except (Interrupted, KeyboardInterrupt) as exc:
+            self._interrupted(exc)
+            raise
         finally:
             lock.release()
+
+    def _interrupted(self, exc: BaseException) -> None:
+        """Stopped by a signal: kill the workers, put the runs in flight back to
+        ``pending`` (``--resume`` reruns them), record the state, close the store."""
+        name = getattr(exc, "signame", "SIGINT")
+        self.executor.abort()
+        n = 0
+        if self.store is not None:
+            try:
+                n = self.store.requeue_running(f"interrupted ({name}) before it finished; "
+                                               "--resume runs it again")
+                self.interrupt_message = (
+                    f"{self.out_dir}: interrupted by {name}; {n} run(s) in flight were "
+                    "stopped and marked pending, every finished run is kept: rerun with "
+                    "--resume to continue")
+                self.store.set_meta({"state": "interrupted",
+                                     "message": self.interrupt_message,
+                                     "finished_at": now()})
+            finally:
+                self.store.close()
+                self.store = None
+        else:
+            self.interrupt_message = f"{self.out_dir}: interrupted by {name} before any run"
 
     def _run(self) -> CampaignResult:
         self.store = self._open_store()

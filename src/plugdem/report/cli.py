@@ -30,7 +30,13 @@ def report(
 ) -> None:
     """Write the HTML report of a calibration campaign (tables, figures, the study)."""
     from plugdem.report import build_report
+    from plugdem.runner.store import folder_is_read_only
 
+    if out is None and folder.is_dir() and folder_is_read_only(folder):
+        typer.echo(f"error: {folder} is read-only (an archived campaign?): the report "
+                   "cannot go to its report/ folder; pass --out FILE.html in a writable "
+                   "folder", err=True)
+        raise typer.Exit(2)
     try:
         res = build_report(folder, out, embed=embed, svg=svg)
     except (FileNotFoundError, ValueError, OSError) as exc:

@@ -88,7 +88,7 @@ class CampaignData:
         if not path.is_file():
             raise FileNotFoundError(f"{self.folder} has no campaign store ({STORE_NAME}); "
                                     "give the folder `plugdem calibrate --out` wrote")
-        with Store(path) as store:
+        with Store(path, read_only=True) as store:  # never writes (archived folders)
             self.meta = store.meta()
             self.stage_rows = {(s["block"], s["stage"]): s for s in store.stages()}
             self.runs = store.runs()

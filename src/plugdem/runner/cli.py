@@ -200,8 +200,11 @@ def calibrate(
         "end; a report that fails is a warning, never a failed campaign.")] = True,
 ) -> None:
     """Run a calibration campaign: plan → runs → fits → optimum → verification."""
+    import sqlite3
+
     from plugdem.calibration import Campaign, CampaignInputError, PlanError, load_plan
     from plugdem.calibration.plan import example_plans
+    from plugdem.runner.executors import Interrupted, interrupt_on_signals
 
     if (plan_file is None) == (example is None):
         raise _fail("give a plan file or --example NAME (one of them)")
@@ -221,12 +224,22 @@ def calibrate(
     console = _console(stderr=as_json)
     executor = _executor(workers, threads, scheduler)
     reporter = RichReporter(console)
+    campaign = Campaign(plan, out, executor, quick=quick, resume=resume,
+                        retry_failed=retry_failed, reporter=reporter)
     try:
-        campaign = Campaign(plan, out, executor, quick=quick, resume=resume,
-                            retry_failed=retry_failed, reporter=reporter)
-        result = campaign.run()
+        with interrupt_on_signals():  # SIGTERM/SIGINT: stop the pool, keep the store
+            result = campaign.run()
     except CampaignInputError as exc:
         raise _fail(str(exc)) from None
+    except sqlite3.DatabaseError as exc:  # damage found after the store opened
+        from plugdem.runner.store import damaged_message
+
+        raise _fail(damaged_message(out / "campaign.sqlite", exc)) from None
+    except (Interrupted, KeyboardInterrupt) as exc:
+        executor.abort()
+        code = exc.exit_code if isinstance(exc, Interrupted) else 130
+        reporter.close()
+        raise _fail(campaign.interrupt_message or f"{out}: interrupted", code) from None
     finally:
         reporter.close()
         executor.close()
@@ -265,7 +278,7 @@ def status_data(folder: Path) -> dict[str, Any]:
     path = folder / STORE_NAME
     if not path.is_file():
         raise FileNotFoundError(f"{folder} has no campaign store ({STORE_NAME})")
-    with Store(path) as store:
+    with Store(path, read_only=True) as store:  # never writes: works on archived folders
         meta = store.meta()
         counts = store.counts()
         stages = {(s["block"], s["stage"]): s for s in store.stages()}
@@ -311,12 +324,32 @@ def status_data(folder: Path) -> dict[str, Any]:
 def status(
     folder: Annotated[Path, typer.Argument(metavar="DIR", help="Campaign folder.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    rebuild_store: Annotated[bool, typer.Option(
+        "--rebuild-store", help="Rebuild a damaged or lost campaign.sqlite from the run "
+        "folders (the old file is renamed, never deleted), then show the status; "
+        "continue with `plugdem calibrate … --resume`.")] = False,
 ) -> None:
-    """What a campaign has run, what failed and what is left, per stage."""
+    """What a campaign has run, what failed and what is left, per stage (reads the store
+    only: works on a read-only folder and beside a running campaign)."""
+    import sqlite3
+
+    from plugdem.runner.lock import CampaignLocked
+    from plugdem.runner.store import damaged_message
+
+    if rebuild_store:
+        from plugdem.runner.rebuild import rebuild_store as rebuild
+
+        try:
+            rep = rebuild(folder)
+        except (FileNotFoundError, ValueError, CampaignLocked, OSError) as exc:
+            raise _fail(str(exc)) from None
+        typer.echo(rep.summary(), err=as_json)
     try:
         data = status_data(folder)
     except (FileNotFoundError, ValueError) as exc:
         raise _fail(str(exc)) from None
+    except sqlite3.DatabaseError as exc:
+        raise _fail(damaged_message(folder / "campaign.sqlite", exc)) from None
     if as_json:
         typer.echo(json.dumps(data, indent=2))
         return

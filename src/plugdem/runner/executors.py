@@ -22,12 +22,16 @@ as they finish.
 from __future__ import annotations
 
 import os
+import signal
 import socket
+import sys
+import threading
 import time
 import traceback
-from collections.abc import Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,6 +51,11 @@ class RunSpec:
     run_dir: str  # absolute folder for the run's artefacts
     campaign_dir: str = ""  # artefact paths are reported relative to this
     threads: int | None = None  # numba threads for this run (None: leave as is)
+    # where the campaign needs it (written to the run's record file, for a store rebuild)
+    block: str = ""
+    stage: str = ""
+    point: int = -1
+    settings_hash: str = ""
 
 
 @dataclass
@@ -63,16 +72,44 @@ class RunOutcome:
 
 
 def _set_threads(n: int | None) -> None:
+    """Limit numba to ``n`` threads in this process (capped at the thread pool numba
+    launches, ``numba.config.NUMBA_NUM_THREADS``).
+
+    Only :func:`numba.set_num_threads`: ``NUMBA_NUM_THREADS`` is never written to
+    ``os.environ`` here. numba re-reads its configuration from the environment at every
+    compile and raises ``RuntimeError: Cannot set NUMBA_NUM_THREADS to a different value
+    once the threads have been launched`` when the value changed after its threads
+    started. A worker that must start with a given thread count gets it in the
+    environment it is spawned with (:func:`_worker_environment`), before it imports numba.
+    """
     if not n:
         return
-    os.environ["NUMBA_NUM_THREADS"] = str(n)
-    os.environ["OMP_NUM_THREADS"] = str(n)
     try:
         import numba
 
-        numba.set_num_threads(min(int(n), numba.config.NUMBA_NUM_THREADS))
+        numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
     except Exception:  # noqa: BLE001 - threads are a performance hint only
         pass
+
+
+@contextmanager
+def _worker_environment(values: dict[str, str]) -> Iterator[None]:
+    """Set ``values`` in ``os.environ`` while worker processes are spawned, then restore
+    the parent's: a spawned child starts from this environment, and imports numba (the
+    spawn start method imports the parent's main module and the pool's initializer, both
+    of which import plugdem, before any initializer runs) with these values. The parent
+    compiles nothing while the window is open (the pool is fed from one thread), so its
+    own numba never sees the changed values."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def execute_run(spec: RunSpec) -> RunOutcome:
@@ -105,12 +142,44 @@ def execute_run(spec: RunSpec) -> RunOutcome:
                 artefacts[kind] = str(p.resolve().relative_to(base.resolve())) if base else str(p)
             except ValueError:
                 artefacts[kind] = str(p)
-        return RunOutcome(spec.key, True, responses, None, time.perf_counter() - t0,
-                          artefacts, worker, started, now())
+        outcome = RunOutcome(spec.key, True, responses, None, time.perf_counter() - t0,
+                             artefacts, worker, started, now())
     except Exception as exc:  # noqa: BLE001 - a failed run is data, not a crash
         text = f"{type(exc).__name__}: {exc}\n" + "".join(traceback.format_exc(limit=8))
-        return RunOutcome(spec.key, False, None, text, time.perf_counter() - t0, {}, worker,
-                          started, now())
+        outcome = RunOutcome(spec.key, False, None, text, time.perf_counter() - t0, {},
+                             worker, started, now())
+    _write_run_record(spec, outcome)
+    return outcome
+
+
+RUN_RECORD = "run_record.json"
+
+
+def _write_run_record(spec: RunSpec, outcome: RunOutcome) -> None:
+    """``<run folder>/run_record.json``: the run's row of the store (where it was needed,
+    parameters, outcome), so a lost or damaged store can be rebuilt from the run folders
+    (:func:`plugdem.runner.rebuild.rebuild_store`). Written atomically; best effort."""
+    if not spec.campaign_dir:
+        return
+    import json
+
+    import plugdem
+
+    doc = {"key": spec.key, "block": spec.block, "stage": spec.stage, "point": spec.point,
+           "experiment": spec.experiment, "settings_hash": spec.settings_hash,
+           "params": spec.params, "seed": spec.seed, "plugdem_version": plugdem.__version__,
+           "status": "done" if outcome.ok else "failed", "responses": outcome.responses,
+           "error": outcome.error, "wall_s": outcome.wall_s, "artefacts": outcome.artefacts,
+           "worker": outcome.worker, "started_at": outcome.started_at,
+           "finished_at": outcome.finished_at}
+    try:
+        folder = Path(spec.run_dir)
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / f".{RUN_RECORD}.tmp"
+        tmp.write_text(json.dumps(doc, indent=1, default=float))
+        os.replace(tmp, folder / RUN_RECORD)
+    except (OSError, TypeError, ValueError):
+        pass
 
 
 class Executor:
@@ -126,6 +195,11 @@ class Executor:
 
     def close(self) -> None:
         pass
+
+    def abort(self) -> None:
+        """Stop at once, without waiting for runs in flight (the coordinator was
+        interrupted). By default the same as :meth:`close`."""
+        self.close()
 
     def __enter__(self):
         return self
@@ -180,17 +254,126 @@ def default_layout(workers: int | None = None, threads_per_worker: int | None = 
     return workers, threads_per_worker
 
 
-def _init_worker(threads: int) -> None:
+def kernel_cache_is_cold() -> bool:
+    """True when numba's cache holds none of the engine's kernels (a fresh machine, a new
+    ``NUMBA_CACHE_DIR``, sources changed since the last compile); False when any is
+    there or the cache cannot be inspected."""
+    try:
+        from plugdem.engine import forces, integrate
+
+        paths = [Path(d._cache._cache_file._index_path)
+                 for m in (forces, integrate) for d in vars(m).values()
+                 if getattr(d, "_cache", None) is not None and hasattr(d, "py_func")
+                 and hasattr(d._cache, "_cache_file")]
+    except Exception:  # noqa: BLE001 - numba internals moved: assume warm
+        return False
+    return bool(paths) and not any(p.exists() for p in paths)
+
+
+class Interrupted(BaseException):
+    """The coordinator was told to stop (``SIGTERM``, ``SIGINT``): raised in its main
+    thread by :func:`interrupt_on_signals`. A ``BaseException``, like
+    ``KeyboardInterrupt``, so that no ``except Exception`` (a run's error capture
+    included) swallows it."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        try:
+            self.signame = signal.Signals(signum).name
+        except ValueError:
+            self.signame = f"signal {signum}"
+        super().__init__(f"interrupted by {self.signame}")
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum  # the shell's convention (SIGTERM 143, SIGINT 130)
+
+
+@contextmanager
+def interrupt_on_signals(signums: Iterable[int] = (signal.SIGTERM, signal.SIGINT)
+                         ) -> Iterator[None]:
+    """While active, the first of ``signums`` raises :class:`Interrupted` in the main
+    thread; later ones are ignored (the coordinator is cleaning up). Outside the main
+    thread it does nothing (Python delivers signals to the main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired: list[int] = []
+
+    def handler(signum, frame):
+        if fired:
+            return
+        fired.append(signum)
+        raise Interrupted(signum)
+
+    previous = {s: signal.signal(s, handler) for s in signums}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _die_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
+    """Make this worker end when its coordinator ends, however it ends (``SIGKILL``
+    included): on Linux the kernel sends ``SIGKILL`` at the parent's death
+    (``PR_SET_PDEATHSIG``); everywhere a daemon thread exits the process when the
+    parent pid changes (the worker was re-parented), within ``poll_s``."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except Exception:  # noqa: BLE001 - the watchdog below still covers it
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the death signal was set
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="plugdem-parent-watch", daemon=True).start()
+
+
+def _init_worker(threads: int, parent_pid: int | None = None) -> None:
+    if parent_pid is not None:
+        _die_with_parent(parent_pid)
     _set_threads(threads)
 
 
 class LocalExecutor(Executor):
-    """A process pool on this machine (see :func:`default_layout` for the defaults)."""
+    """A process pool on this machine (see :func:`default_layout` for the defaults).
+
+    Workers are started with ``NUMBA_NUM_THREADS`` and ``OMP_NUM_THREADS`` set to
+    ``threads_per_worker`` in their environment (the parent's environment is restored
+    once they are spawned), so numba launches that many threads in each worker.
+
+    ``warm_up`` (default on): when the campaign starts on an empty numba cache
+    (:func:`kernel_cache_is_cold`), the first run of each experiment goes alone, and the
+    batch's other runs follow once it has compiled the kernels into the cache (measured
+    on the 2-core machine: 87–123 s instead of 308–441 s for two cold runs of the root
+    shear test). With a warm cache nothing changes.
+
+    Workers die with the coordinator (``PR_SET_PDEATHSIG`` on Linux, and a thread that
+    watches the parent pid everywhere), however it ends; :meth:`abort` kills them at
+    once (the coordinator's ``SIGTERM`` handling).
+    """
 
     name = "local"
 
-    def __init__(self, workers: int | None = None, threads_per_worker: int | None = None):
+    def __init__(self, workers: int | None = None, threads_per_worker: int | None = None,
+                 *, warm_up: bool = True):
         self.workers, self.threads_per_worker = default_layout(workers, threads_per_worker)
+        self.warm_up = warm_up
+        self._cold_start: bool | None = None
+        self._warmed: set[str] = set()  # experiments whose first run has gone
         self._pool: ProcessPoolExecutor | None = None
 
     def _get_pool(self) -> ProcessPoolExecutor:
@@ -199,15 +382,40 @@ class LocalExecutor(Executor):
 
             self._pool = ProcessPoolExecutor(
                 max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                initializer=_init_worker, initargs=(self.threads_per_worker,))
+                initializer=_init_worker, initargs=(self.threads_per_worker, os.getpid()))
         return self._pool
+
+    def worker_environment(self) -> dict[str, str]:
+        """The variables a worker process is spawned with."""
+        n = str(self.threads_per_worker)
+        return {"NUMBA_NUM_THREADS": n, "OMP_NUM_THREADS": n}
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
+        """Submit ``fn(*args)`` to the pool. The pool spawns its workers on demand, in
+        ``submit``: here, inside :func:`_worker_environment`."""
+        pool = self._get_pool()
+        with _worker_environment(self.worker_environment()):
+            return pool.submit(fn, *args)
 
     def map_unordered(self, specs):
         specs = list(specs)
         if not specs:
             return
-        pool = self._get_pool()
-        futures = {pool.submit(execute_run, s): s for s in specs}
+        if self._cold_start is None:  # decided once, at the first batch
+            self._cold_start = self.warm_up and self.workers > 1 and kernel_cache_is_cold()
+        first = specs[0].experiment
+        if self._cold_start and len(specs) > 1 and first not in self._warmed:
+            # one run alone first: it compiles the experiment's kernels (and builds its
+            # specimen) once, and the other workers load them from the caches instead
+            # of each compiling the same kernels at the same time
+            yield from self._map(specs[:1])
+            specs = specs[1:]
+        self._warmed.update(s.experiment for s in specs)
+        self._warmed.add(first)
+        yield from self._map(specs)
+
+    def _map(self, specs):
+        futures = {self.submit(execute_run, s): s for s in specs}
         broken = False
         for fut in as_completed(futures):
             spec = futures[fut]
@@ -231,6 +439,30 @@ class LocalExecutor(Executor):
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+
+    def worker_pids(self) -> list[int]:
+        pool = self._pool
+        procs = getattr(pool, "_processes", None) or {}
+        return [p.pid for p in list(procs.values()) if p.pid is not None]
+
+    def abort(self) -> None:
+        """Stop now: kill the workers (their runs are lost, the coordinator marks them
+        for a rerun) and drop the pool without waiting for queued runs."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        for p in procs:
+            try:
+                p.kill()
+            except (OSError, ValueError):  # already gone / closed
+                pass
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            try:
+                p.join(timeout=10)
+            except (OSError, ValueError, AssertionError):
+                pass
 
 
 class DaskExecutor(Executor):
@@ -275,6 +507,7 @@ class DaskExecutor(Executor):
         futures = {self.client.submit(execute_run, s, pure=False,
                                       key=f"plugdem-run-{s.key[:16]}-{token}"): s
                    for s in specs}
+        self._futures = list(futures)
         for fut in dask_as_completed(list(futures)):
             spec = futures[fut]
             try:
@@ -294,3 +527,11 @@ class DaskExecutor(Executor):
     def close(self) -> None:
         if self._own_client:
             self.client.close()
+
+    def abort(self) -> None:
+        """Cancel this executor's tasks still queued or running, then close."""
+        try:
+            self.client.cancel(getattr(self, "_futures", []))
+        except Exception:  # noqa: BLE001 - the scheduler may be gone already
+            pass
+        self.close()

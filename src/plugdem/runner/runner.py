@@ -18,7 +18,7 @@ from typing import Any
 
 from plugdem.runner.executors import Executor, RunSpec, SerialExecutor
 from plugdem.runner.keys import run_key, settings_hash
-from plugdem.runner.store import RunRecord, Store
+from plugdem.runner.store import UNPLACED, RunRecord, Store
 
 
 @dataclass(frozen=True)
@@ -82,6 +82,12 @@ class Runner:
             self.store.add_config(p.config.settings_hash, p.config.experiment,
                                   p.config.settings)
         existing = self.store.get_many(unique)
+        # runs a store rebuild recovered without their place (no run record): now known
+        unplaced = [(k, unique[k].block, unique[k].stage, unique[k].point)
+                    for k, r in existing.items() if r.block == UNPLACED]
+        if unplaced:
+            self.store.place(unplaced)
+            existing = self.store.get_many(unique)
         todo = [k for k in unique
                 if k not in existing or existing[k].status in ("pending", "running")
                 or (existing[k].status == "failed" and self.retry_failed)]
@@ -98,7 +104,9 @@ class Runner:
             specs = [RunSpec(key=k, experiment=unique[k].config.experiment,
                              settings=unique[k].config.kwargs, params=unique[k].params,
                              seed=unique[k].seed, run_dir=str(self.run_dir(k)),
-                             campaign_dir=str(self.campaign_dir)) for k in todo]
+                             campaign_dir=str(self.campaign_dir), block=unique[k].block,
+                             stage=unique[k].stage, point=unique[k].point,
+                             settings_hash=unique[k].config.settings_hash) for k in todo]
             self.store.mark_running(todo)
             for outcome in self.executor.map_unordered(specs):
                 self.store.mark_finished(

@@ -33,7 +33,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
 import sqlite3
+import tempfile
 from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -44,6 +47,7 @@ from typing import Any
 SCHEMA_VERSION = 1
 STORE_NAME = "campaign.sqlite"
 RUN_STATUSES = ("pending", "running", "done", "failed")
+UNPLACED = "?"  # block and stage of a run rebuilt from a folder without its run record
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -95,6 +99,52 @@ CREATE TABLE IF NOT EXISTS calibrated (
     method TEXT NOT NULL
 );
 """
+
+
+class StoreError(ValueError):
+    """The store cannot be used as asked (exit code 2 in the commands): see
+    :class:`StoreDamaged`, :class:`StoreReadOnly`."""
+
+
+class StoreDamaged(StoreError):
+    """``campaign.sqlite`` is not a readable campaign store (truncated, overwritten,
+    corrupt, or another file)."""
+
+
+class StoreReadOnly(StoreError):
+    """A writer opened the store of a read-only campaign folder."""
+
+
+def _no_write(p: Path) -> bool:
+    try:
+        mode = p.stat().st_mode
+    except FileNotFoundError:
+        return False
+    return not os.access(p, os.W_OK) or not mode & 0o222
+
+
+def folder_is_read_only(folder: str | Path) -> bool:
+    """Whether a campaign folder must not be written: this user may not write it or its
+    store, or neither has any write permission bit (``chmod -R a-w``, an archived
+    campaign: honoured even for root, whom permission bits do not stop), or it is on a
+    read-only filesystem."""
+    folder = Path(folder)
+    return _no_write(folder) or _no_write(folder / STORE_NAME)
+
+
+def read_only_message(folder: str | Path) -> str:
+    return (f"{folder} is read-only (an archived campaign?): it cannot be continued in "
+            f"place. `plugdem status {folder}` and `plugdem report {folder} --out "
+            "ELSEWHERE/report.html` read it as it is; to continue it, copy it (cp -r "
+            f"{folder} NEW && chmod -R u+w NEW) and run --resume on the copy")
+
+
+def damaged_message(path: str | Path, exc: BaseException | str) -> str:
+    path = Path(path)
+    return (f"{path} is damaged or not a campaign store ({exc}); nothing was changed. "
+            "Rebuild it from the runs' own result files with `plugdem status "
+            f"{path.parent} --rebuild-store` (the damaged file is kept beside it, "
+            "renamed), then continue with --resume")
 
 
 def now() -> str:
@@ -157,32 +207,110 @@ class RunRecord:
 
 
 class Store:
-    """The campaign's SQLite store (see the module docstring for the schema)."""
+    """The campaign's SQLite store (see the module docstring for the schema).
 
-    def __init__(self, path: str | Path):
+    ``read_only=True`` (``plugdem status``, ``plugdem report``) never writes: no schema,
+    no meta update, ``PRAGMA query_only``. In a writable folder it is an ordinary
+    connection (it sees a running coordinator's commits); in a read-only folder
+    (:func:`folder_is_read_only`) it opens the file ``immutable`` (no ``-wal``/``-shm``
+    created there), or, when a non-empty ``-wal`` holds commits not yet in the main
+    file (a coordinator killed before the folder was archived), a private copy of both
+    in a temporary folder.
+
+    A file that is not a readable campaign store raises :class:`StoreDamaged`; a
+    writer in a read-only folder :class:`StoreReadOnly`.
+    """
+
+    def __init__(self, path: str | Path, *, read_only: bool = False):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._db = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
-        self._db.row_factory = sqlite3.Row
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=NORMAL")
-        self._db.execute("PRAGMA foreign_keys=ON")
-        with self.transaction():
-            for stmt in filter(str.strip, _SCHEMA.split(";")):
-                self._db.execute(stmt)
-            version = self.get_meta("schema_version")
-            if version is None:
-                self._set_meta({"schema_version": str(SCHEMA_VERSION), "created_at": now()})
-            elif int(version) != SCHEMA_VERSION:
-                raise ValueError(f"{self.path}: store schema version {version}, this plugdem "
-                                 f"reads version {SCHEMA_VERSION}")
+        self.read_only = read_only
+        self._tmp: str | None = None
+        self._db: sqlite3.Connection | None = None
+        if read_only and not self.path.is_file():
+            raise FileNotFoundError(f"{self.path.parent} has no campaign store "
+                                    f"({self.path.name})")
+        if not read_only and folder_is_read_only(self.path.parent):
+            raise StoreReadOnly(read_only_message(self.path.parent))
+        try:
+            if read_only:
+                self._db = self._connect_read_only()
+            else:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._db = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
+            self._db.row_factory = sqlite3.Row
+            self._check_file()
+            if read_only:
+                self._check_version()
+                return
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._db.execute("PRAGMA foreign_keys=ON")
+            with self.transaction():
+                for stmt in filter(str.strip, _SCHEMA.split(";")):
+                    self._db.execute(stmt)
+                if self.get_meta("schema_version") is None:
+                    self._set_meta({"schema_version": str(SCHEMA_VERSION),
+                                    "created_at": now()})
+            self._check_version()
+        except sqlite3.DatabaseError as exc:
+            self.close()
+            if isinstance(exc, sqlite3.OperationalError) and "locked" in str(exc):
+                raise StoreError(f"{self.path}: the store is locked by another process "
+                                 f"({exc}); try again when it is done") from None
+            raise StoreDamaged(damaged_message(self.path, exc)) from None
+        except BaseException:
+            self.close()
+            raise
+
+    def _connect_read_only(self) -> sqlite3.Connection:
+        path = self.path.resolve()
+        if not folder_is_read_only(path.parent):
+            db = sqlite3.connect(f"{path.as_uri()}?mode=rw", uri=True,
+                                 isolation_level=None, timeout=30.0)
+        else:
+            wal = path.with_name(path.name + "-wal")
+            if wal.is_file() and wal.stat().st_size > 0:
+                self._tmp = tempfile.mkdtemp(prefix="plugdem-store-")
+                copy = Path(self._tmp) / path.name
+                shutil.copyfile(path, copy)
+                shutil.copyfile(wal, copy.with_name(copy.name + "-wal"))
+                db = sqlite3.connect(copy, isolation_level=None, timeout=30.0)
+            else:
+                db = sqlite3.connect(f"{path.as_uri()}?mode=ro&immutable=1", uri=True,
+                                     isolation_level=None)
+        db.execute("PRAGMA query_only = ON")
+        return db
+
+    def _check_file(self) -> None:
+        """Every page readable (``PRAGMA quick_check``: one pass over the file, a few ms
+        per MB), so damage is found when the store opens, not in the middle of a
+        campaign."""
+        row = self._db.execute("PRAGMA quick_check(1)").fetchone()
+        if row is None or row[0] != "ok":
+            raise sqlite3.DatabaseError(f"integrity check: {row[0] if row else 'no answer'}")
+
+    def _check_version(self) -> None:
+        tables = {r[0] for r in self._db.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table'")}
+        if "meta" not in tables or "runs" not in tables:
+            raise sqlite3.DatabaseError("no campaign tables (meta, runs)")
+        version = self.get_meta("schema_version")
+        if version is None or int(version) != SCHEMA_VERSION:
+            self.close()
+            raise StoreError(f"{self.path}: store schema version {version}, this plugdem "
+                             f"reads version {SCHEMA_VERSION}")
 
     @classmethod
-    def in_folder(cls, folder: str | Path) -> Store:
-        return cls(Path(folder) / STORE_NAME)
+    def in_folder(cls, folder: str | Path, *, read_only: bool = False) -> Store:
+        return cls(Path(folder) / STORE_NAME, read_only=read_only)
 
     def close(self) -> None:
-        self._db.close()
+        if self._db is not None:
+            self._db.close()
+            self._db = None
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
 
     def __enter__(self) -> Store:
         return self
@@ -193,13 +321,14 @@ class Store:
     @contextmanager
     def transaction(self) -> Iterator[sqlite3.Connection]:
         """``BEGIN IMMEDIATE … COMMIT`` (rolled back on error)."""
-        self._db.execute("BEGIN IMMEDIATE")
-        try:
+        try:  # BEGIN and COMMIT inside: an interrupt between them must not leave it open
+            self._db.execute("BEGIN IMMEDIATE")
             yield self._db
+            self._db.execute("COMMIT")
         except BaseException:
-            self._db.execute("ROLLBACK")
+            if self._db.in_transaction:
+                self._db.execute("ROLLBACK")
             raise
-        self._db.execute("COMMIT")
 
     # ---- meta -------------------------------------------------------------------------
     def get_meta(self, key: str, default: str | None = None) -> str | None:
@@ -291,6 +420,26 @@ class Store:
                 ("done" if ok else "failed", dumps(responses) if responses is not None
                  else None, error, wall_s, dumps(dict(artefacts)), worker, started_at,
                  finished_at or now(), key))
+
+    def place(self, rows: Iterable[tuple[str, str, str, int]]) -> None:
+        """Set (block, stage, point) of runs recorded without them (:data:`UNPLACED`,
+        from a store rebuild), as the campaign asks for them again."""
+        rows = list(rows)
+        if not rows:
+            return
+        with self.transaction():
+            self._db.executemany("UPDATE runs SET block = ?, stage = ?, point = ? WHERE "
+                                 "key = ? AND block = ?",
+                                 [(b, s, int(p), k, UNPLACED) for k, b, s, p in rows])
+
+    def requeue_running(self, reason: str) -> int:
+        """Runs still ``running`` (the coordinator stopped them) go back to ``pending``
+        with ``reason`` as their error text, so ``--resume`` runs them again; returns
+        how many."""
+        with self.transaction():
+            cur = self._db.execute("UPDATE runs SET status = 'pending', error = ? "
+                                   "WHERE status = 'running'", (reason,))
+        return cur.rowcount
 
     def counts(self) -> dict[tuple[str, str], dict[str, int]]:
         """``{(block, stage): {status: count}}``."""

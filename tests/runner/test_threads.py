@@ -1,0 +1,108 @@
+"""numba's thread count in pool workers, and a campaign on an empty kernel cache.
+
+numba re-reads its configuration from the environment each time it compiles, and
+refuses a NUMBA_NUM_THREADS that differs from the one its threads were launched with:
+a worker that wrote NUMBA_NUM_THREADS into os.environ after importing numba failed at
+its first compile (every run of a campaign on a fresh machine failed that way).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from plugdem.runner import LocalExecutor, SerialExecutor, Store
+from plugdem.runner.executors import _set_threads
+
+
+def _probe() -> dict:
+    """In a worker: the thread settings, then a compile of a new (uncached) kernel."""
+    import numba
+
+    before = {"env": os.environ.get("NUMBA_NUM_THREADS"),
+              "config": numba.config.NUMBA_NUM_THREADS,
+              "threads": numba.get_num_threads()}
+
+    @numba.njit
+    def add_one(x):
+        return x + 1
+
+    try:
+        before["compiled"] = add_one(1)
+    except Exception as exc:  # noqa: BLE001 - the error is what the test reports
+        before["compiled"] = f"{type(exc).__name__}: {exc}"
+    return before
+
+
+def test_pool_worker_compiles_with_its_thread_count():
+    with LocalExecutor(workers=1, threads_per_worker=1) as ex:
+        out = ex.submit(_probe).result(timeout=120)
+    assert out["compiled"] == 2, out
+    assert out["config"] == 1 and out["threads"] == 1 and out["env"] == "1", out
+    # the parent's environment is as it was
+    assert os.environ.get("NUMBA_NUM_THREADS") == _PARENT_ENV
+
+
+_PARENT_ENV = os.environ.get("NUMBA_NUM_THREADS")
+
+
+def test_set_threads_leaves_the_environment_alone():
+    import numba
+
+    before = os.environ.get("NUMBA_NUM_THREADS")
+    _set_threads(1)
+    assert os.environ.get("NUMBA_NUM_THREADS") == before
+    assert numba.get_num_threads() == 1
+    assert _probe()["compiled"] == 2  # a compile after it still works
+    _set_threads(10_000)  # beyond the launched pool: capped, no error
+    assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS
+    SerialExecutor(threads=1)  # the serial executor takes the same path
+
+
+PLAN = """
+name = "cold-cache"
+preset = "broccoli"
+seed = 1
+
+[[calibration]]
+name = "root"
+experiment = "root_shear"
+settings = { diameter_m = 1.2e-3, length_m = 12e-3 }
+stages = [{ type = "check", replicates = 3 }]
+"""
+
+
+@pytest.mark.slow
+def test_campaign_on_an_empty_kernel_cache_with_a_process_pool(tmp_path):
+    """The README's command (`plugdem calibrate … --quick`, the local pool of 2 worker
+    processes) on a fresh machine: an empty numba cache, so every kernel compiles
+    (about 1.5–2 min on the 2-core machine: most of it the first compile)."""
+    plan = tmp_path / "plan.toml"
+    plan.write_text(PLAN)
+    cache = tmp_path / "numba-cache"
+    cache.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    env["NUMBA_CACHE_DIR"] = str(cache)
+    out = tmp_path / "campaign"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "plugdem.cli", "calibrate", str(plan), "--quick", "--out",
+         str(out), "--workers", "2", "--threads", "1", "--no-report", "--json"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    stdout, stderr = proc.communicate(timeout=900)
+    assert proc.returncode == 0, stderr[-3000:]
+    doc = json.loads(stdout)
+    assert doc["executed_runs"] == 3
+    with Store.in_folder(out) as store:
+        runs = store.runs()
+    assert len(runs) == 3
+    assert all(r.status == "done" for r in runs), [r.error for r in runs]
+    # the first run went alone (it compiled the kernels: the cache was empty), the two
+    # others side by side in the pool's two worker processes
+    workers = {r.worker for r in runs}
+    assert len(workers) == 2 and f":{proc.pid}" not in " ".join(workers)
+    assert any(Path(cache).rglob("*.nbi"))  # the kernels went to the empty cache
