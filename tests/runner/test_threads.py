@@ -99,10 +99,12 @@ def test_campaign_on_an_empty_kernel_cache_with_a_process_pool(tmp_path):
     assert doc["executed_runs"] == 3
     with Store.in_folder(out) as store:
         runs = store.runs()
+        executor = store.get_meta("executor")
+    assert executor == "local process pool: 2 worker(s) × 1 thread(s)"
     assert len(runs) == 3
     assert all(r.status == "done" for r in runs), [r.error for r in runs]
-    # the first run went alone (it compiled the kernels: the cache was empty), the two
-    # others side by side in the pool's two worker processes
+    # in the pool's worker processes, not the coordinator (the first run went alone and
+    # compiled the kernels; the two others followed, in whichever workers were ready)
     workers = {r.worker for r in runs}
-    assert len(workers) == 2 and f":{proc.pid}" not in " ".join(workers)
+    assert all(w and not w.endswith(f":{proc.pid}") for w in workers), workers
     assert any(Path(cache).rglob("*.nbi"))  # the kernels went to the empty cache

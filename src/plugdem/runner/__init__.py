@@ -9,20 +9,31 @@ resumed at any point.
 from plugdem.runner.executors import (
     DaskExecutor,
     Executor,
+    Interrupted,
     LocalExecutor,
     RunOutcome,
     RunSpec,
     SerialExecutor,
     default_layout,
     execute_run,
+    interrupt_on_signals,
 )
 from plugdem.runner.keys import canonical_json, derive_seed, run_key, settings_hash
+from plugdem.runner.lock import CampaignLock, CampaignLocked
 from plugdem.runner.runner import ExperimentConfig, PlannedRun, Runner
-from plugdem.runner.store import STORE_NAME, RunRecord, Store
+from plugdem.runner.store import (
+    STORE_NAME,
+    RunRecord,
+    Store,
+    StoreDamaged,
+    StoreError,
+    StoreReadOnly,
+)
 
 __all__ = [
-    "STORE_NAME", "DaskExecutor", "Executor", "ExperimentConfig", "LocalExecutor",
-    "PlannedRun", "RunOutcome", "RunRecord", "RunSpec", "Runner", "SerialExecutor", "Store",
-    "canonical_json", "default_layout", "derive_seed", "execute_run", "run_key",
-    "settings_hash",
+    "STORE_NAME", "CampaignLock", "CampaignLocked", "DaskExecutor", "Executor",
+    "ExperimentConfig", "Interrupted", "LocalExecutor", "PlannedRun", "RunOutcome",
+    "RunRecord", "RunSpec", "Runner", "SerialExecutor", "Store", "StoreDamaged",
+    "StoreError", "StoreReadOnly", "canonical_json", "default_layout", "derive_seed",
+    "execute_run", "interrupt_on_signals", "run_key", "settings_hash",
 ]

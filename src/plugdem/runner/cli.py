@@ -1,7 +1,9 @@
 """``plugdem calibrate`` and ``plugdem status``.
 
 Exit codes: 0 done; 1 the campaign was stopped by its failure policy, a stage could not
-conclude, or a verification was beyond its tolerance; 2 bad plan or input.
+conclude, or a verification was beyond its tolerance; 2 bad plan or input (a folder held
+by another coordinator, a read-only folder to write, a damaged store included); 130 / 143
+stopped by SIGINT / SIGTERM (runs in flight back to pending, for --resume).
 Human output (rich) by default, ``--json`` for scripts (the JSON goes to stdout, the
 progress lines to stderr).
 """

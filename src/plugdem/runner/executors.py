@@ -440,11 +440,6 @@ class LocalExecutor(Executor):
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
-    def worker_pids(self) -> list[int]:
-        pool = self._pool
-        procs = getattr(pool, "_processes", None) or {}
-        return [p.pid for p in list(procs.values()) if p.pid is not None]
-
     def abort(self) -> None:
         """Stop now: kill the workers (their runs are lost, the coordinator marks them
         for a rerun) and drop the pool without waiting for queued runs."""

@@ -115,8 +115,11 @@ def _salvage_meta(path: Path) -> dict[str, str]:
     fails as a whole)."""
     import sqlite3
 
+    # immutable unless a -wal came along: nothing is created beside the damaged file
+    wal = Path(f"{path}-wal").exists()
     try:
-        db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+        db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro"
+                             f"{'' if wal else '&immutable=1'}", uri=True)
         try:
             return {r[0]: r[1] for r in db.execute("SELECT key, value FROM meta")}
         finally:

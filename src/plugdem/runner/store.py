@@ -12,8 +12,8 @@ Schema (``SCHEMA_VERSION`` 1; documented for readers such as ``plugdem report`` 
 ``meta(key, value)``
     ``schema_version``, ``plan_name``, ``plan_path``, ``plan_text`` (the TOML as read),
     ``quick`` (``"true"``/``"false"``), ``plugdem_version``, ``created_at``,
-    ``updated_at``, ``state`` (``running``, ``done``, ``stopped``, ``failed``),
-    ``message``.
+    ``updated_at``, ``state`` (``running``, ``done``, ``stopped``,
+    ``verification_failed``, ``interrupted``, ``rebuilt``), ``message``.
 ``configs(settings_hash, experiment, settings)``
     Each experiment configuration once: settings as JSON (``Experiment.settings()``).
 ``runs(key, block, stage, point, experiment, settings_hash, params, seed, status,
@@ -257,6 +257,9 @@ class Store:
             if isinstance(exc, sqlite3.OperationalError) and "locked" in str(exc):
                 raise StoreError(f"{self.path}: the store is locked by another process "
                                  f"({exc}); try again when it is done") from None
+            if isinstance(exc, sqlite3.OperationalError) and "unable to open" in str(exc):
+                raise StoreError(f"{self.path}: cannot open the store ({exc}); check that "
+                                 "this user may read it and its folder") from None
             raise StoreDamaged(damaged_message(self.path, exc)) from None
         except BaseException:
             self.close()
