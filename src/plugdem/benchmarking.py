@@ -1,9 +1,12 @@
 """Engine benchmarks: throughput (particle-steps per second), memory, scaling.
 
 Case ``pack``: the demo's substrate bed, settled in a 40 mm × 40 mm steel box (20,000
-particles by default), Δt = 7.8e-6 s. The settled packing is built once and cached
-(``~/.cache/plugdem/packs`` or ``$PLUGDEM_CACHE``); each timing starts from its positions
-at rest, runs ``warmup`` steps, then times ``steps`` steps. Medians over ``repeats``.
+particles by default), Δt = 7.8e-6 s. The default bed (20,000 particles, seed 0) ships
+with the package (``plugdem/data/packs``), so a fresh machine starts timing at once;
+another size is settled once (minutes, with a progress bar on stderr) and cached
+(``~/.cache/plugdem/packs`` or ``$PLUGDEM_CACHE``). Each timing starts from the bed's
+positions at rest, runs ``warmup`` steps, then times ``steps`` steps. Medians over
+``repeats``.
 """
 
 from __future__ import annotations
@@ -36,12 +39,31 @@ def cache_dir() -> Path:
     return p
 
 
-def settled_pack(n_particles: int = 20_000, seed: int = 0, progress: bool = False) -> dict:
-    """Positions and radii of the settled ``pack`` bed (built once, then cached)."""
-    path = cache_dir() / f"pack-n{n_particles}-s{seed}-v{plugdem.__version__}.npz"
-    if path.exists():
-        with np.load(path) as z:
-            return {k: z[k] for k in z.files}
+SHIPPED_PACKS = Path(__file__).resolve().parent / "data" / "packs"
+
+
+def shipped_pack_path(n_particles: int, seed: int) -> Path:
+    return SHIPPED_PACKS / f"pack-n{n_particles}-s{seed}.npz"
+
+
+def settled_pack(n_particles: int = 20_000, seed: int = 0, progress: bool = False,
+                 log=None) -> dict:
+    """Positions and radii of the settled ``pack`` bed: the shipped one, a cached one,
+    or one settled now (then cached). ``log(message)`` is told which (e.g. stderr)."""
+    def say(msg: str) -> None:
+        if log is not None:
+            log(msg)
+
+    data = None
+    for path in (shipped_pack_path(n_particles, seed),
+                 cache_dir() / f"pack-n{n_particles}-s{seed}-v{plugdem.__version__}.npz"):
+        if path.exists():
+            with np.load(path) as z:
+                data = {k: z[k] for k in z.files}
+            say(f"bed: {n_particles} particles from {path}")
+            return data
+    say(f"bed: settling {n_particles} particles once (cached in {cache_dir()}; the shipped "
+        "bed has 20000, seed 0)")
     sim, _ = box_bed(n_particles, seed=seed, dt=PACK_DT)
     rep = settle(sim, max_time_s=3.0, progress=progress)
     data = {"positions": sim.particles.positions, "radii": sim.particles.radii,
@@ -50,6 +72,7 @@ def settled_pack(n_particles: int = 20_000, seed: int = 0, progress: bool = Fals
     tmp = path.with_suffix(".tmp.npz")
     np.savez(tmp, **data)
     os.replace(tmp, path)
+    say(f"bed: settled in {rep.wall_time_s:.0f} s, cached as {path}")
     return data
 
 
@@ -157,7 +180,7 @@ def time_case(positions, radii, *, steps=5000, warmup=500, repeats=3, threads=No
 
 
 def time_cases(positions, radii, cases: dict[str, dict], *, steps=5000, warmup=500,
-               repeats=3, threads=None, chunk=250) -> dict[str, dict]:
+               repeats=3, threads=None, chunk=250, log=None) -> dict[str, dict]:
     """Several cases timed side by side. Each repeat builds every case afresh, then runs
     them in turns of ``chunk`` steps until each has run ``steps``, timing each turn: a
     slow spell of a shared machine (they last seconds) then falls on all the cases alike
@@ -193,6 +216,10 @@ def time_cases(positions, radii, cases: dict[str, dict], *, steps=5000, warmup=5
                                "contacts": len(sim.contact_pairs()["overlap"]),
                                "bonds": int(sim.bonds.n_intact()), "memory": mem})
         del built
+        if log is not None:
+            log(f"repeat {rep + 1}/{repeats}: " + ", ".join(
+                f"{name} {runs[name][-1]['particle_steps_per_s'] / 1e6:.2f} M"
+                for name in cases) + " particle-steps/s")
     return {name: _summary(runs[name], len(radii), steps, threads,
                            cases[name].get("walls", "planes")) for name in cases}
 

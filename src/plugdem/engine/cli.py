@@ -120,7 +120,10 @@ def bench(
     out: dict = {"case": case}
     if compile_:
         out["compile"] = B.compile_time()
-    pack = B.settled_pack(particles, progress=not as_json)
+    def log(msg: str) -> None:  # stderr: --json keeps stdout a single JSON object
+        typer.echo(msg, err=True)
+
+    pack = B.settled_pack(particles, progress=True, log=log)
     kinds = ["planes", "mesh"] if walls == "both" else [walls]
     if bonded and "planes" not in kinds:
         kinds.insert(0, "planes")
@@ -128,8 +131,10 @@ def bench(
     if bonded:
         cases["bonded"] = {"walls": "planes", "bonded": True, "bond_scale": bond_scale}
         kinds.append("bonded")
+    log(f"timing {', '.join(kinds)}: {repeats} repeat(s) of {steps} steps each, side by "
+        "side")
     out.update(B.time_cases(pack["positions"], pack["radii"], cases, steps=steps,
-                            repeats=repeats, threads=threads))
+                            repeats=repeats, threads=threads, log=log))
     def per_repeat(a: str, b: str) -> list[float]:
         return [x / y for x, y in zip(out[a]["particle_steps_per_s_runs"],
                                       out[b]["particle_steps_per_s_runs"], strict=True)]
