@@ -377,3 +377,42 @@ def test_calibrate_refuses_a_misspelt_parameter_with_exit_2(tmp_path):
     assert res.exit_code == 2, res.output
     assert "did you mean 'static_friction'" in res.output
     assert not (tmp_path / "c").exists()
+
+
+def test_prepare_accepts_a_joint_factor_that_must_be_positive(tmp_path):
+    """A joint stage's factor has no value at prepare time: its path is checked, not a
+    stand-in value (0 is outside (0, inf) for a bond stiffness)."""
+    import tomllib
+
+    from plugdem.calibration.campaign import Campaign
+    from plugdem.calibration.plan import parse_plan
+
+    src = example_plans()["broccoli"]
+    data = tomllib.loads(src.read_text())
+    repose = next(b for b in data["calibration"] if b["name"] == "repose")
+    path = "bonds.substrate-substrate.normal_stiffness_per_area"
+    repose["factors"].append({"name": path, "low": 1e7, "high": 1e8})
+    slide = next(b for b in data["calibration"] if b["name"] == "slide")
+    joint = next(s for s in slide["stages"] if s["type"] == "joint")
+    joint["factors"] = [*joint["factors"], path]
+    plan = parse_plan(data, source=str(src))
+    camp = Campaign(plan, tmp_path / "c")
+    camp.prepare()  # no CampaignInputError
+    # and the old code's stand-in value check is what failed: 0 is not a stiffness
+    from plugdem.presets import apply_params
+
+    with pytest.raises(ValueError, match="outside"):
+        apply_params(camp.preset, {path: 0.0})
+
+
+def test_calibrate_out_naming_a_file_exits_2(tmp_path):
+    from typer.testing import CliRunner
+
+    from plugdem.cli import app
+
+    f = tmp_path / "taken.txt"
+    f.write_text("x")
+    res = CliRunner().invoke(app, ["calibrate", "--example", "standin", "--out", str(f)])
+    assert res.exit_code == 2, res.output
+    assert "taken.txt" in res.output and "Traceback" not in res.output
+    assert f.read_text() == "x"

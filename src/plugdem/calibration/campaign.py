@@ -271,7 +271,7 @@ class Campaign:
     def prepare(self) -> None:
         """Resolve the preset and experiment configurations; check parameter names.
         Raises :class:`CampaignInputError`."""
-        from plugdem.presets import apply_params, load_preset
+        from plugdem.presets import load_preset, resolve_param
 
         try:
             self.preset = load_preset(self.plan.preset_location())
@@ -297,11 +297,13 @@ class Campaign:
             for s in block.stages:
                 for n in getattr(s, "factors", None) or []:
                     names.setdefault(n, 0.0)
-            for n, v in names.items():
+            # paths only: the plan check has refused values outside the records' bounds,
+            # and a joint stage's factor has no value here
+            for n in names:
                 try:
-                    apply_params(preset_doc, {n: v})
+                    resolve_param(preset_doc, n)
                 except ValueError as exc:
-                    raise CampaignInputError(f"{where}: parameter {n!r}: {exc}") from None
+                    raise CampaignInputError(f"{where}: {exc}") from None
 
     def _open_store(self) -> Store:
         path = self.out_dir / STORE_NAME

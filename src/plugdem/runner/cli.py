@@ -217,6 +217,11 @@ def calibrate(
         plan_file = shipped[example]
     if out is None:
         raise _fail("--out DIR is required (the campaign folder)")
+    if not out.is_dir():  # a file, or a path below one (a folder is checked further on)
+        from plugdem.io_paths import out_dir_problem
+
+        if problem := out_dir_problem(out):
+            raise _fail(problem)
     if retry_failed and not resume and not (out / "campaign.sqlite").exists():
         retry_failed = False
     try:
