@@ -93,9 +93,10 @@ from plugdem.geometry.mesh import TriangleMesh
 from plugdem.geometry.primitives import cylinder
 from plugdem.presets import apply_params, load_preset, simulation_from
 
-#: the quick and standard values of the settings that differ (see the docs for costs)
-QUICK = dict(insertion_speed_m_s=0.5, extraction_speed_m_s=0.5, hold_s=0.01, relax_s=0.002)
-STANDARD = dict(insertion_speed_m_s=0.3, extraction_speed_m_s=0.3, hold_s=0.1, relax_s=0.01)
+#: the quick and standard values of the settings that differ (see the docs for costs);
+#: a preset's [transplant] table and the keyword arguments override them
+QUICK = dict(extraction_speed_m_s=0.5, hold_s=0.01, relax_s=0.002)
+STANDARD = dict(extraction_speed_m_s=0.3, hold_s=0.1, relax_s=0.01)
 
 #: needle material (the preset's steel), ejector material, tray material
 NEEDLE_MATERIAL = "steel"
