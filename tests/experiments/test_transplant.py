@@ -272,6 +272,20 @@ def test_stronger_bonds_raise_integrity(base, loose):
     assert bonded > loose[0.030]["integrity_percent"] + 10
 
 
+def test_ejector_pushes_the_plug_up_through_the_drain_hole():
+    """A short run with the other options: the ejector before extraction, the cell alone,
+    rounded tips."""
+    r = Transplant(quick=True, threads=1, insertion_depth_m=0.010, release=False,
+                   insertion_speed_m_s=1.0, hold_s=0.0, extraction_height_m=0.003,
+                   extraction_acceleration_m_s2=100.0, ejector="before", ejector_speed_m_s=0.5,
+                   tray_layout="cell", tip="rounded").run({}, seed=0)
+    ph = r.info["phases"]
+    assert ph["push"][1] > ph["push"][0]  # the push ran between clamping and extraction
+    assert float(r.curves["snap_extracted_ejector_lift_m"]) == pytest.approx(9e-3)
+    assert r.info["peak_ejector_force_n"] > 0.5  # it pushed the plug against the needles
+    assert r["substrate_lost_percent"] >= 0.0
+
+
 def test_same_seed_same_result():
     def run():
         return Transplant(quick=True, threads=1, insertion_depth_m=0.010, release=False,

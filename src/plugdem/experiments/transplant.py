@@ -671,7 +671,8 @@ class Transplant(Experiment):
         return {
             "integrity_percent": 100.0 * w_mass / sub_mass0,
             "substrate_left_in_cell_percent": 100.0 * l_mass / sub_mass0,
-            "substrate_lost_percent": 100.0 * (sub_mass0 - w_mass - l_mass) / sub_mass0,
+            "substrate_lost_percent": max(0.0, 100.0 * (sub_mass0 - w_mass - l_mass)
+                                          / sub_mass0),  # ≥ 0 despite rounding
             "substrate_mass_kg": sub_mass0,
             "substrate_mass_with_seedling_kg": w_mass,
             "carried_mass_kg": lifted,
