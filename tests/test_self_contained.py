@@ -1,7 +1,7 @@
 """The repository carries everything its suite and its package read: nothing outside it.
 
-A fresh clone on a new machine has no ``../shared`` folder; a test or a module that read
-from there would skip (or fail) on that machine only.
+A fresh clone on a new machine has no sibling ``shared`` folder beside it; a test or a
+module that read from there would skip (or fail) on that machine only.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 # a path that climbs out of the repository into a sibling "shared" folder
-OUTSIDE = re.compile(r"""(\.\./shared|parents?\[\d\]\s*/\s*["']\.\.["']"""
+OUTSIDE = re.compile(r"""(\.\.""" r"""/shared|parents?\[\d\]\s*/\s*["']\.\.["']"""
                      r"""|parent\s*/\s*["']shared["']|["']\.\.["']\s*/\s*["']shared["'])""")
 
 
