@@ -424,3 +424,78 @@ def test_dt_none_lowered_by_bonds_made_during_a_run_keeps_its_duration():
     # 21 steps of the first Δt, then the rest of the 100 Δt0 in steps of the bonds' Δt
     assert sim.time == pytest.approx(101 * dt0, abs=0.5 * sim.dt)
     assert sim.step_count == 21 + round(80 * dt0 / sim.dt)
+
+
+# ---------------------------------------------------------------- bonds formed during flow
+def _approaching_pair(gap=2e-3, speed=0.1, dt=1e-6):
+    """Two free spheres 2 mm apart closing at 0.1 m/s: their contact spheres (1.05 R)
+    touch after (gap − 0.1 R) / v ≈ 15 ms."""
+    sp = spec(critical_normal_stress=1e9, critical_shear_stress=1e9)
+    sim = Simulation([ROOT], INTER, gravity=(0, 0, 0), dt=dt, bonds={("root", "root"): sp},
+                     domain=((-1, -1, -1), (1, 1, 1)))
+    sim.add_particles([[0, 0, 0], [2 * RAD + gap, 0, 0]], RAD, "root",
+                      contact_radii=1.05 * RAD)
+    sim.set_velocities([[speed / 2, 0, 0], [-speed / 2, 0, 0]])
+    return sim
+
+
+def test_one_formation_bonds_only_the_pairs_touching_then():
+    sim = _approaching_pair()
+    sim.create_bonds(at_time=0.0)
+    sim.run(duration=0.03)
+    assert sim.bonds.created == 0
+
+
+def test_repeated_formation_bonds_a_contact_made_during_the_run():
+    every = 1e-3
+    sim = _approaching_pair()
+    sim.create_bonds(every=every)
+    touch = (2e-3 - 0.1 * RAD) / 0.1  # s, when the contact spheres first overlap
+    sim.run(duration=touch - 2 * every)
+    assert sim.bonds.created == 0
+    sim.run(duration=3.5 * every)  # a formation is due at the start of the next step
+    sim.step()
+    assert sim.bonds.created == 1
+    # bonded stress-free at the separation of its making (within one interval's travel
+    # of the contact spheres' touch): the bond holds the pair near there, apart
+    sim.run(duration=0.01)
+    d = np.linalg.norm(np.diff(sim.particles.positions, axis=0))
+    assert 2 * 1.05 * RAD - 0.1 * every - 5e-5 < d < 2 * 1.05 * RAD + 5e-5, d
+
+
+def test_repeated_formation_stops_at_until_and_never_reforms_a_broken_bond():
+    sim = _approaching_pair()
+    sim.create_bonds(every=1e-3, until=5e-3)
+    sim.run(duration=0.03)
+    assert sim.bonds.created == 0  # the contact came after the last formation
+    sp = spec(critical_normal_stress=1e4, break_on_contact_loss=False)
+    sim = bonded_pair(sp, dt=1e-6)
+    sim.create_bonds(every=1e-4)
+    sim.set_velocities([[0, 0, 0], [0.01, 0, 0]])
+    sim.run(steps=2000)
+    assert sim.bonds.n_intact() == 0
+    sim.set_velocities([[0, 0, 0], [-0.01, 0, 0]])
+    sim.run(steps=3000)
+    assert sim.bonds.created == 1 and sim.bonds.n_intact() == 0
+
+
+def test_repeated_formation_survives_a_checkpoint(tmp_path):
+    a = _approaching_pair()
+    a.create_bonds(every=1e-3)
+    a.run(duration=0.03)
+    b = _approaching_pair()
+    b.create_bonds(every=1e-3)
+    b.run(duration=0.01)
+    c = Simulation.load(b.save(tmp_path / "forming.npz"))
+    c.run(duration=0.02)
+    assert c.bonds.created == a.bonds.created == 1
+    assert np.array_equal(a.particles.positions, c.particles.positions)
+
+
+@pytest.mark.parametrize("kw, word", [(dict(every=0.0), "every"),
+                                      (dict(until=1.0), "until needs every"),
+                                      (dict(at_time=1.0, every=0.1, until=0.5), "until")])
+def test_bad_formation_schedules(kw, word):
+    sim = _approaching_pair()
+    with pytest.raises(ValueError, match=word):
+        sim.create_bonds(**kw)

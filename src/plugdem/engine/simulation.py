@@ -273,7 +273,10 @@ class Simulation:
             raise ValueError(f"local_damping must be in [0, 1), got {local_damping}")
         self.local_damping = float(local_damping)
         self._bonds = BondSet()
-        self._bond_time: float | None = None
+        self._bond_time: float | None = None  # next scheduled bond formation (s)
+        self._bond_pairs: list[tuple[str, str]] | None = None
+        self._bond_every: float | None = None  # repeated formation interval (s)
+        self._bond_until: float | None = None
         self._snapshot = _Snapshot()  # the state at the start of the current chunk
         self.domain_growths = 0  # times the default domain grew to keep a particle
         self.max_domain_growth = MAX_DOMAIN_GROWTH
@@ -449,25 +452,51 @@ class Simulation:
         return self._bonds.loads(self._state.x, self._state.ids)
 
     def create_bonds(self, at_time: float | None = None,
-                     pairs: list[tuple[str, str]] | None = None) -> int:
+                     pairs: list[tuple[str, str]] | None = None, *,
+                     every: float | None = None, until: float | None = None) -> int:
         """Bond every pair of bondable materials whose contact spheres overlap.
 
         ``pairs`` restricts this to some material pairs, e.g. ``[("substrate",
         "substrate"), ("root", "substrate")]`` when the root has its own bond list.
 
-        Now (``at_time=None``; returns the number of bonds made) or when the simulated
-        time reaches ``at_time`` (s; returns 0 now). A pair bonds at most once, ever.
-        Bonds start stress-free whether the pair overlaps or has a gap.
+        Now (``at_time=None`` and no ``every``; returns the number of bonds made) or when
+        the simulated time reaches ``at_time`` (s; returns 0 now) — EDEM's bond
+        formation time. With ``every`` (s) the formation repeats at that interval from
+        ``at_time`` (default: now) until ``until`` (s, default: for ever): a material
+        that **bonds as it flows and settles**, each new contact bonded within ``every``
+        of its making. A pair bonds at most once, ever: a broken bond never re-forms.
+        Bonds start stress-free whether the pair overlaps or has a gap. A scheduled
+        formation replaces the one before; ``stop_bond_formation()`` cancels it.
         """
         if not self.bond_specs:
             raise ValueError("create_bonds: no BondSpec given (Simulation(bonds=...))")
+        if every is not None and not every > 0:
+            raise ValueError(f"create_bonds: every must be > 0 s, got {every}")
+        if until is not None and every is None:
+            raise ValueError("create_bonds: until needs every (a repeated formation)")
+        if at_time is None and every is not None:
+            at_time = self.time
         if at_time is not None:
-            if at_time < self.time:
+            if at_time < self.time - 1e-12:
                 raise ValueError(f"create_bonds: at_time={at_time} s is in the past "
                                  f"(time is {self.time} s)")
+            if until is not None and until < at_time:
+                raise ValueError(f"create_bonds: until={until} s is before at_time="
+                                 f"{at_time} s")
             self._bond_time = float(at_time)
-            self._bond_pairs = pairs
+            self._bond_pairs = None if pairs is None else [tuple(p) for p in pairs]
+            self._bond_every = None if every is None else float(every)
+            self._bond_until = None if until is None else float(until)
             return 0
+        return self._form_bonds(pairs)
+
+    def stop_bond_formation(self) -> None:
+        """Cancel a scheduled (or repeating) bond formation; existing bonds stay."""
+        self._bond_time = None
+        self._bond_every = None
+        self._bond_until = None
+
+    def _form_bonds(self, pairs) -> int:
         from scipy.spatial import cKDTree
 
         st = self._state
@@ -972,8 +1001,14 @@ class Simulation:
                     due = int(math.ceil((self._bond_time - self._time0) / dt - 1e-9)) \
                         - self.step_count
                     if due <= 0:
-                        self._bond_time = None
-                        self.create_bonds(pairs=getattr(self, "_bond_pairs", None))
+                        nxt = None
+                        if self._bond_every is not None:
+                            # at least one step on: an interval below Δt forms once a step
+                            nxt = max(self._bond_time + self._bond_every, self.time + 0.5 * dt)
+                            if self._bond_until is not None and nxt > self._bond_until + 1e-12:
+                                nxt = None
+                        self._bond_time = nxt
+                        self._form_bonds(self._bond_pairs)
                         self._prepare()
                         if self._dt != dt:  # dt=None, lowered for stiff bonds
                             dt = self._dt

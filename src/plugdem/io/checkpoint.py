@@ -62,6 +62,9 @@ def save_checkpoint(sim, path: str | os.PathLike) -> Path:
         "bonds": sim._bonds.config(),
         "bond_specs": [[a, b, sp.model_dump()] for (a, b), sp in sim.bond_specs.items()],
         "bond_time": sim._bond_time,
+        "bond_pairs": sim._bond_pairs,
+        "bond_every": sim._bond_every,
+        "bond_until": sim._bond_until,
     }
     for name, arr in sim._state.arrays().items():
         arrays[f"particles/{name}"] = arr
@@ -195,6 +198,10 @@ def load_checkpoint(path: str | os.PathLike):
         if len(sim._bonds):
             sim._lists_valid = False
     sim._bond_time = config.get("bond_time")
+    pairs = config.get("bond_pairs")
+    sim._bond_pairs = None if pairs is None else [tuple(p) for p in pairs]
+    sim._bond_every = config.get("bond_every")
+    sim._bond_until = config.get("bond_until")
     if "rng_state" in config:
         sim.rng = np.random.default_rng()
         sim.rng.bit_generator.state = config["rng_state"]
