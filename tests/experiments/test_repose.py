@@ -100,3 +100,105 @@ def test_a_monolayer_is_a_flat_pile_and_a_cone_is_not():
     x = np.array(pts)
     c = measure_repose_angle(x, np.full(len(x), 1e-3), center_xy=(0.0, 0.0))
     assert not c.flat and c.angle_deg == pytest.approx(30.0, abs=3.0)
+
+
+# ------------------------------------------------- a test returns only what it measured
+def _cone(angle_deg=35.0, height=0.02, spacing=1e-3, noise=0.0, seed=0):
+    """Spheres of 0.5 mm radius filling a cone on a grid (a column per grid point)."""
+    import math
+
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    g = np.arange(-60, 61) * spacing
+    pts = []
+    for gx in g:
+        for gy in g:
+            top = height - math.hypot(gx, gy) * math.tan(math.radians(angle_deg))
+            top += noise * rng.standard_normal()
+            for z in np.arange(0.5e-3, top - 0.5e-3 + 1e-12, 1e-3):
+                pts.append((gx, gy, z))
+    x = np.array(pts)
+    return x, np.full(len(x), 0.5e-3)
+
+
+class _Sim:
+    removed_ids: list = []
+
+
+REST = {"settled": True, "time_s": 1.0, "ke_ratio": 1e-7}
+
+
+def _funnel():
+    return Repose(quick=True, method="funnel")
+
+
+def test_a_cone_at_rest_is_measured_and_marked_valid():
+    x, r = _cone(35.0)
+    angle, m = _funnel()._measure(x, r, 0, _Sim(), REST)
+    assert angle.angle_deg == pytest.approx(35.0, abs=2.5)
+    assert m["valid"] and m["problems"] == []
+
+
+def test_a_clogged_funnel_is_refused():
+    from plugdem.experiments.repose import ReposeMeasurementError
+
+    x, r = _cone(35.0)
+    with pytest.raises(ReposeMeasurementError, match="clogged"):
+        _funnel()._measure(x, r, len(r) // 10, _Sim(), REST)  # 9 % still in the funnel
+
+
+def test_too_few_spheres_on_the_tray_are_refused():
+    from plugdem.experiments.repose import ReposeMeasurementError
+
+    x, r = _cone(35.0)
+    with pytest.raises(ReposeMeasurementError, match="spheres on the tray"):
+        Repose(quick=True, method="funnel", min_particles_on_tray=len(r) + 1)._measure(
+            x, r, 0, _Sim(), REST)
+
+
+def test_a_pile_not_at_rest_is_refused_or_flagged():
+    from plugdem.experiments.repose import ReposeMeasurementError
+
+    x, r = _cone(35.0)
+    moving = {"settled": False, "time_s": 0.5, "ke_ratio": 0.08}
+    with pytest.raises(ReposeMeasurementError, match="not at rest"):
+        Repose(method="funnel")._measure(x, r, 0, _Sim(), moving)  # standard: required
+    _, m = _funnel()._measure(x, r, 0, _Sim(), moving)  # quick: reported, flagged
+    assert not m["valid"] and "not at rest" in m["problems"][0]
+
+
+def test_no_cone_is_refused():
+    """The issue's defect: sectors from −51.6° to +36.3° were returned as −14.1° ± 33.3°."""
+    import numpy as np
+
+    from plugdem.experiments.repose import ReposeMeasurementError
+
+    x, r = _cone(35.0)
+    west = x[x[:, 0] <= 0]
+    # east of the axis the surface rises outwards at 20° (a crater's wall), to 16 mm
+    g = np.arange(1, 61) * 1e-3
+    cols = []
+    for gx in g:
+        for gy in np.arange(-60, 61) * 1e-3:
+            rr = np.hypot(gx, gy)
+            if rr > 0.04:
+                continue
+            top = min(0.004 + rr * np.tan(np.radians(20.0)), 0.016)
+            cols += [(gx, gy, z) for z in np.arange(0.5e-3, top - 0.5e-3 + 1e-12, 1e-3)]
+    pts = np.vstack([west, np.array(cols)])
+    with pytest.raises(ReposeMeasurementError, match="no cone"):
+        _funnel()._measure(pts, np.full(len(pts), 0.5e-3), 0, _Sim(), REST)
+    # a ragged pile: sectors spread far more than a cone's
+    with pytest.raises(ReposeMeasurementError, match="spread"):
+        Repose(quick=True, method="funnel", max_sector_sd_deg=0.01)._measure(
+            *_cone(35.0, noise=2e-3), 0, _Sim(), REST)
+
+
+def test_a_funnel_outlet_too_narrow_for_the_spheres_is_refused_before_any_run():
+    # quick spheres reach 6 mm: the outlet must be >= 24 mm
+    with pytest.raises(ValueError, match="funnel_outlet_diameter"):
+        Repose(quick=True, method="funnel", funnel_outlet_diameter=0.016)
+    Repose(quick=True, method="funnel", funnel_outlet_diameter=0.024)
+    with pytest.raises(ValueError, match="max_sector_sd_deg"):
+        Repose(quick=True, max_sector_sd_deg=0.0)

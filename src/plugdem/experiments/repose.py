@@ -9,20 +9,33 @@
   the tray is filled with ``n_particles``, settled, then lifted at ``lift_speed`` until
   it clears the column; the column collapses into a pile.
 
-Rest: kinetic energy / (Σ m g d̄) < ``rest_ke_ratio`` (checked every 5 ms), or
-``max_rest_time_s`` (standard 1e-6 / 3 s, quick 1e-5 / 0.5 s).
-Angle: :func:`plugdem.experiments.pile.measure_repose_angle`.
+Rest: the pile is at rest when its kinetic energy / (Σ m g d̄) < ``rest_ke_ratio``
+(checked every 5 ms after 0.1 s), or when its shape has stopped changing — the
+measured angle within ``shape_tolerance_deg`` and the apex height within 0.2 mm over
+the last ``shape_window_s``, with the kinetic-energy ratio below
+``shape_ke_ratio`` (a few spheres may still roll on the tray). A pile that is not at
+rest by ``max_rest_time_s`` is not measured: :class:`ReposeMeasurementError` (the quick
+configuration, a smoke test, may set ``require_rest=False``: its angle is then
+reported with ``info["measurement"]["valid"] = False``). Standard 1e-6 / 6 s, quick
+1e-5 / 0.5 s.
+Angle: :func:`plugdem.experiments.pile.measure_repose_angle`, refused (the same error)
+when it cannot be a pile: a clogged funnel (more than ``max_left_in_funnel`` of the
+spheres still in it), too few spheres on the tray, a mean angle outside (0°, 90°) or
+a sector below 0°, or a spread over sectors above ``max_sector_sd_deg`` (no cone).
+The funnel's outlet must be at least ``MIN_OUTLET_DIAMETERS`` times the largest sphere.
 The tray is a square steel plate of side ``tray_diameter``; spheres that roll off its
 edge leave the domain and are removed (counted in the result). The filled funnel/tube
-is a preparation cached per geometry and seed with the
-preparation parameters (the preset's), and the parameters under calibration are applied
-when the outlet opens or the tube lifts. ``quick`` uses fewer particles (and smaller
+is a preparation cached per geometry, materials and seed: built with the run's
+materials and settled with the preset's interactions; the run's interactions are
+applied when the outlet opens or the tube lifts. ``quick`` uses fewer particles (and smaller
 geometry) — see ``QUICK`` and ``STANDARD``.
 """
 
 from __future__ import annotations
 
+import copy
 import math
+import time as _time
 
 import numpy as np
 
@@ -30,9 +43,16 @@ from plugdem.build.box import substrate_psd
 from plugdem.build.cache import cached
 from plugdem.build.fill import fill
 from plugdem.build.regions import CylinderRegion
-from plugdem.build.settle import settle
+from plugdem.build.settle import energy_scale
 from plugdem.engine.motion import Translate
-from plugdem.experiments.base import Experiment, Response, Result, register
+from plugdem.experiments.base import (
+    Curve,
+    Experiment,
+    Response,
+    Result,
+    register,
+    wall_material,
+)
 from plugdem.experiments.pile import measure_repose_angle, plot_pile
 from plugdem.presets import (
     apply_params,
@@ -51,14 +71,27 @@ STANDARD = {"funnel": dict(n_particles=20000, funnel_top_diameter=0.06,
                                      lift_speed=0.05, tray_diameter=0.16)}
 # quick (seconds to a minute): the same mix with every diameter ×2 (size_scale), about
 # 1/20 of the particles, a smaller rig, a faster lift and a shorter rest (QUICK_REST)
-QUICK = {"funnel": dict(n_particles=1500, funnel_top_diameter=0.04,
-                        funnel_outlet_diameter=0.016, funnel_height=0.025, drop_height=0.02,
+QUICK = {"funnel": dict(n_particles=1500, funnel_top_diameter=0.05,
+                        funnel_outlet_diameter=0.024, funnel_height=0.02, drop_height=0.02,
                         tray_diameter=0.12, size_scale=2.0),
          "lifting_cylinder": dict(n_particles=800, cylinder_radius=0.010, lift_speed=0.2,
                                   tray_diameter=0.12, size_scale=2.0)}
 #: the rest criterion (kinetic energy ratio, longest rest in simulated s)
-STANDARD_REST = dict(rest_ke_ratio=1e-6, max_rest_time_s=3.0)
+STANDARD_REST = dict(rest_ke_ratio=1e-6, max_rest_time_s=6.0)
 QUICK_REST = dict(rest_ke_ratio=1e-5, max_rest_time_s=0.5)
+#: the funnel's outlet passes the material only if it is this many largest spheres wide
+#: (Beverloo's empty annulus is ~1.5 d; cohesionless hoppers arch below ~4–6 d)
+MIN_OUTLET_DIAMETERS = 4.0
+#: spheres above the outlet (minus 1 mm) belong to the funnel, not the pile
+_FUNNEL_MARGIN_M = 1e-3
+#: a sector whose surface rises outwards by more than this is a crater, not a flank
+#: (a flat spread measures 0 ± a few degrees)
+_NEGATIVE_SECTOR_DEG = 5.0
+
+
+class ReposeMeasurementError(RuntimeError):
+    """The run did not produce a pile whose angle can be measured (clogged funnel, pile
+    not at rest, too few spheres, no cone). A failed run, not a number."""
 
 
 def _scaled(psd, scale: float):
@@ -75,6 +108,14 @@ class Repose(Experiment):
 
     responses = {"angle_of_repose_deg": "deg", "angle_of_repose_sd_deg": "deg",
                  "pile_height_mm": "mm"}
+    curves = {"positions": Curve("m", "centres (N × 3) of the spheres on the tray"),
+              "radii": Curve("m", "radii of the spheres on the tray"),
+              "profile_{k}_r": Curve("m", "radial bin centres of sector k's surface profile"),
+              "profile_{k}_z": Curve("m", "sector k's surface height per bin (NaN: empty)")}
+    # the specimen is built with the run's materials (_prepare) and the run's
+    # interactions are set when the outlet opens; no bonds are made
+    parameters_used = ("materials.substrate.*", *wall_material("steel"),
+                       "interactions.substrate-substrate.*", "interactions.substrate-steel.*")
 
     def __init__(self, *, method: str = "funnel", n_particles: int | None = None,
                  rolling_model: str | None = None, cylinder_radius: float | None = None,
@@ -82,7 +123,10 @@ class Repose(Experiment):
                  funnel_outlet_diameter: float | None = None, funnel_height: float | None = None,
                  drop_height: float | None = None, tray_diameter: float | None = None,
                  size_scale: float | None = None, rest_ke_ratio: float | None = None,
-                 max_rest_time_s: float | None = None,
+                 max_rest_time_s: float | None = None, require_rest: bool | None = None,
+                 shape_tolerance_deg: float = 0.3, shape_window_s: float = 0.3,
+                 shape_ke_ratio: float = 1e-4, max_left_in_funnel: float = 0.02,
+                 min_particles_on_tray: int = 300, max_sector_sd_deg: float = 12.0,
                  n_sectors: int = 8, flank=(0.2, 0.8), **kw):
         super().__init__(**kw)
         if method not in STANDARD:
@@ -114,12 +158,52 @@ class Repose(Experiment):
             raise ValueError("repose: rest_ke_ratio and max_rest_time_s must be > 0")
         self.rest_ke_ratio = float(rest_ke_ratio)
         self.max_rest_time_s = float(max_rest_time_s)
+        self.require_rest = (not self.quick) if require_rest is None else bool(require_rest)
+        for name, val, ok, allowed in (
+                ("shape_tolerance_deg", shape_tolerance_deg, shape_tolerance_deg > 0, "> 0"),
+                ("shape_window_s", shape_window_s, shape_window_s > 0, "> 0"),
+                ("shape_ke_ratio", shape_ke_ratio, shape_ke_ratio > 0, "> 0"),
+                ("max_left_in_funnel", max_left_in_funnel, 0 <= max_left_in_funnel < 1,
+                 "in [0, 1)"),
+                ("min_particles_on_tray", min_particles_on_tray, min_particles_on_tray >= 10,
+                 ">= 10"),
+                ("max_sector_sd_deg", max_sector_sd_deg, max_sector_sd_deg > 0, "> 0")):
+            if not ok:
+                raise ValueError(f"repose: {name} must be {allowed}, got {val!r}")
+        self.shape_tolerance_deg = float(shape_tolerance_deg)
+        self.shape_window_s = float(shape_window_s)
+        self.shape_ke_ratio = float(shape_ke_ratio)
+        self.max_left_in_funnel = float(max_left_in_funnel)
+        self.min_particles_on_tray = int(min_particles_on_tray)
+        self.max_sector_sd_deg = float(max_sector_sd_deg)
         self.n_sectors = int(n_sectors)
         self.flank = tuple(float(f) for f in flank)
+        if method == "funnel":
+            self._check_outlet()
+
+    def _check_outlet(self) -> None:
+        """The outlet must pass the largest sphere with room to flow (before any run)."""
+        pre = load_preset(self.preset) if isinstance(self.preset, str) else self.preset
+        d_max = float(np.max(substrate_psd(pre).diameters_m)) * self.geometry["size_scale"]
+        outlet = self.geometry["funnel_outlet_diameter"]
+        if outlet < MIN_OUTLET_DIAMETERS * d_max * (1 - 1e-9):
+            raise ValueError(
+                f"repose: funnel_outlet_diameter = {outlet * 1e3:g} mm is too narrow for "
+                f"spheres of up to {d_max * 1e3:g} mm: it must be at least "
+                f"{MIN_OUTLET_DIAMETERS:g} x the largest diameter "
+                f"(>= {MIN_OUTLET_DIAMETERS * d_max * 1e3:g} mm), or the funnel clogs")
 
     # ------------------------------------------------------------------ preparation
-    def _prepare(self, seed: int):
+    def _prepare(self, seed: int, run_preset: dict | None = None):
+        """The filled funnel or tube, cached per geometry, materials and seed: built with
+        the materials of ``run_preset`` (the run's preset, parameters applied; None: the
+        preset's) and settled with the *preset's* interactions, so that a density or
+        modulus under test acts while the calibrated interactions are set at the
+        outlet's opening."""
         pre = load_preset(self.preset) if isinstance(self.preset, str) else self.preset
+        if run_preset is not None:
+            pre = copy.deepcopy(pre)
+            pre["materials"] = run_preset["materials"]
         settings = {"recipe": RECIPE_VERSION, "method": self.method, "geometry": self.geometry,
                     "materials": pre["materials"], "psd": pre["substrate_psd"],
                     "prep_interactions": pre["interactions"]}
@@ -192,7 +276,7 @@ class Repose(Experiment):
     def _run(self, params, seed):
         pre = load_preset(self.preset) if isinstance(self.preset, str) else self.preset
         pre = apply_params(pre, params)
-        sim, info = self._prepare(seed)
+        sim, info = self._prepare(seed, pre)
         for pair, inter in interactions_from(pre).items():
             if self.rolling_model:
                 inter = inter.model_copy(update={"rolling_model": self.rolling_model})
@@ -208,13 +292,9 @@ class Repose(Experiment):
             sim.run(duration=lift / self.geometry["lift_speed"], progress=self.progress,
                     vtk=self._vtk_dir(), vtk_every=None)
             sim.remove_wall("tube")
-        rest = settle(sim, ke_ratio=self.rest_ke_ratio, min_time_s=0.1,
-                      max_time_s=self.max_rest_time_s, progress=self.progress)
-        p = sim.particles
-        on_tray = p.positions[:, 2] < (self.geometry.get("drop_height", 1.0) - 1e-3)
-        x, r = p.positions[on_tray], p.radii[on_tray]
-        angle = measure_repose_angle(x, r, floor_z=0.0, center_xy=(0.0, 0.0),
-                                     n_sectors=self.n_sectors, flank=self.flank)
+        rest = self._rest(sim)
+        x, r, n_funnel = self._pile(sim)
+        angle, measurement = self._measure(x, r, n_funnel, sim, rest)
         files = {}
         if self.plots and self.out_dir:
             files["side_view_png"] = plot_pile(x, r, angle, f"{self.out_dir}/repose_side.png",
@@ -228,14 +308,118 @@ class Repose(Experiment):
             "angle_of_repose_sd_deg": Response(angle.std_deg, "deg", "spread over sectors"),
             "pile_height_mm": Response(angle.height_m * 1e3, "mm", "apex height")},
             curves=curves,
-            info={"prep": info, "rest": rest.as_dict(), "particles_on_tray": int(len(r)),
+            info={"prep": info, "rest": rest, "particles_on_tray": int(len(r)),
                   "particles_lost_off_tray": len(sim.removed_ids),
                   "sector_angles_deg": angle.sector_angles_deg,
                   "flat_pile": angle.flat,
+                  "particles_left_in_funnel": n_funnel,
+                  "measurement": measurement,
                   "test_time_s": sim.time - t_start, "steps": sim.step_count,
                   "method": self.method})
         res.files.update(files)
         return res
+
+    def _pile(self, sim):
+        """The spheres on the tray (positions, radii) and the number left in the funnel."""
+        p = sim.particles
+        in_funnel = p.positions[:, 2] >= (self.geometry.get("drop_height", 1.0)
+                                          - _FUNNEL_MARGIN_M)
+        on_tray = ~in_funnel
+        return p.positions[on_tray], p.radii[on_tray], int(in_funnel.sum())
+
+    def _angle(self, x, r):
+        return measure_repose_angle(x, r, floor_z=0.0, center_xy=(0.0, 0.0),
+                                    n_sectors=self.n_sectors, flank=self.flank)
+
+    def _rest(self, sim) -> dict:
+        """Run until the pile is at rest: the kinetic-energy criterion, or the shape
+        criterion (module docstring). Returns the rest report (``criterion`` says which
+        ended it; ``None`` when ``max_rest_time_s`` passed first)."""
+        scale = energy_scale(sim)
+        t0, s0, w0 = sim.time, sim.step_count, _time.perf_counter()
+        check_s = 0.005
+        shape_every_s = 0.05
+        window = max(2, int(round(self.shape_window_s / shape_every_s)) + 1)
+        state = {"ratio": float("inf"), "criterion": None, "next_shape": t0 + 0.1,
+                 "shapes": []}
+
+        def at_rest(s) -> bool:
+            state["ratio"] = s.kinetic_energy() / scale
+            if s.time - t0 < 0.1:
+                return False
+            if state["ratio"] < self.rest_ke_ratio:
+                state["criterion"] = "kinetic_energy"
+                return True
+            if s.time + 1e-12 >= state["next_shape"]:
+                state["next_shape"] += shape_every_s
+                x, r, _ = self._pile(s)
+                try:
+                    a = self._angle(x, r)
+                    state["shapes"].append((a.angle_deg, a.height_m))
+                except ValueError:
+                    state["shapes"].append((float("nan"), float("nan")))
+                last = np.array(state["shapes"][-window:])
+                if (len(last) == window and state["ratio"] < self.shape_ke_ratio
+                        and np.all(np.isfinite(last))
+                        and np.ptp(last[:, 0]) < self.shape_tolerance_deg
+                        and np.ptp(last[:, 1]) < 2e-4):
+                    state["criterion"] = "shape"
+                    return True
+            return False
+
+        sim.run(duration=self.max_rest_time_s, until=at_rest,
+                check_every=max(1, int(round(check_s / sim.dt))), progress=self.progress)
+        ratio = sim.kinetic_energy() / scale
+        return {"settled": state["criterion"] is not None, "criterion": state["criterion"],
+                "time_s": sim.time - t0, "steps": sim.step_count - s0,
+                "wall_time_s": _time.perf_counter() - w0, "ke_ratio": ratio,
+                "ke_ratio_target": self.rest_ke_ratio,
+                "shape_ke_ratio": self.shape_ke_ratio,
+                "shape_tolerance_deg": self.shape_tolerance_deg,
+                "shape_window_s": self.shape_window_s}
+
+    def _measure(self, x, r, n_funnel: int, sim, rest: dict):
+        """The angle, and the checks that it measures a pile at rest (raise
+        :class:`ReposeMeasurementError` where it cannot be one)."""
+        n_total = len(r) + n_funnel + len(sim.removed_ids)
+        problems = []
+        if self.method == "funnel" and n_funnel > self.max_left_in_funnel * n_total:
+            raise ReposeMeasurementError(
+                f"repose: the funnel clogged: {n_funnel} of {n_total} spheres are still in it "
+                f"after {rest['time_s']:.2f} s (at most {self.max_left_in_funnel:.0%} "
+                f"allowed); widen funnel_outlet_diameter (now "
+                f"{self.geometry['funnel_outlet_diameter'] * 1e3:g} mm) or lower the cohesion")
+        if len(r) < self.min_particles_on_tray:
+            raise ReposeMeasurementError(
+                f"repose: only {len(r)} spheres on the tray (at least "
+                f"{self.min_particles_on_tray} make a pile to measure)")
+        if not rest["settled"]:
+            msg = (f"the pile is not at rest after {rest['time_s']:.2f} s "
+                   f"(max_rest_time_s): kinetic-energy ratio {rest['ke_ratio']:.2e} against "
+                   f"{self.rest_ke_ratio:.0e}, and its shape still changing")
+            if self.require_rest:
+                raise ReposeMeasurementError(f"repose: {msg}; raise max_rest_time_s")
+            problems.append(msg)
+        try:
+            angle = self._angle(x, r)
+        except ValueError as exc:
+            raise ReposeMeasurementError(f"repose: no pile to measure: {exc}") from None
+        sectors = angle.sector_angles_deg
+        if not angle.flat:
+            if (not 0.0 <= angle.angle_deg < 90.0
+                    or (sectors and min(sectors) < -_NEGATIVE_SECTOR_DEG)):
+                raise ReposeMeasurementError(
+                    f"repose: no cone: angle {angle.angle_deg:.1f} deg, sectors "
+                    f"{min(sectors):.1f} to {max(sectors):.1f} deg (the mean must be in "
+                    f"[0, 90), no sector below -{_NEGATIVE_SECTOR_DEG:g} deg)")
+            if angle.std_deg > self.max_sector_sd_deg:
+                raise ReposeMeasurementError(
+                    f"repose: no cone: the sectors spread {angle.std_deg:.1f} deg (sd) "
+                    f"about {angle.angle_deg:.1f} deg, more than max_sector_sd_deg = "
+                    f"{self.max_sector_sd_deg:g}")
+        return angle, {"valid": not problems, "problems": problems,
+                       "particles_on_tray": int(len(r)),
+                       "particles_left_in_funnel": int(n_funnel)}
 
     def _vtk_dir(self):
         if self.vtk and self.out_dir:
