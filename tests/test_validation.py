@@ -256,6 +256,8 @@ def inside(draw):
     b = p.bounds
     hi = min(b.high, 1e12)
     lo = max(b.low, -1e12)
+    if p.integer:
+        return p, float(draw(st.integers(math.ceil(lo), math.floor(hi))))
     if lo == 0.0 and b.low_open:  # not 5e-324: E / (2 (1 + ν)) would underflow to G = 0
         lo = 1e-100
     v = draw(st.floats(lo, hi, exclude_min=b.low_open and lo == b.low,
@@ -270,13 +272,20 @@ def test_valid_paths_and_values_resolve_and_apply(pv):
     p, v = pv
     assert resolve_param(PRESET, p.path).bounds == p.bounds
     assert check_param(PRESET, p.path, v) == v
-    out = apply_params(PRESET, {p.path: v})
+    try:
+        out = apply_params(PRESET, {p.path: v})
+    except ParameterError as exc:
+        # in its own bounds, but not with the rest of its record or section (a cell
+        # narrower at the top, fibrous roots that do not reach past the taproot…)
+        assert p.path in str(exc) and "is not valid with the new value" in str(exc)
+        return
     assert resolve_param(out, p.path).value == v
 
 
 @st.composite
 def mutated(draw):
-    p = draw(st.sampled_from(PARAMS))
+    # dotted paths: an alias such as 'X1' is too short for a reliable "did you mean"
+    p = draw(st.sampled_from([q for q in PARAMS if "." in q.path]))
     keys = list(p.keys)
     i = draw(st.integers(0, len(keys) - 1))
     word = keys[i]

@@ -38,7 +38,8 @@ class Bounds:
 
     The physical bounds of the records' fields are their pydantic ``Field`` metadata
     (``gt``/``ge``/``lt``/``le``), read by :func:`field_bounds`; everything else (the
-    plan's default factor bounds, ``--set``, ``presets.apply_params``) derives from it.
+    plan's factor bounds, ``--set``, :meth:`plugdem.presets.Preset.with_params`)
+    derives from it.
 
     Example:
         >>> b = field_bounds(Material, "poisson")
@@ -88,14 +89,23 @@ def field_bounds(record: type[BaseModel], name: str) -> Bounds:
 
 
 def numeric_fields(record: type[BaseModel]) -> list[str]:
-    """The record's float fields (the ones a parameter path may set), in order."""
+    """The record's number fields (``float``, ``int`` or either ``| None``: the ones a
+    parameter path may set), in order."""
     out = []
     for name, info in record.model_fields.items():
         ann = info.annotation
-        args = getattr(ann, "__args__", ()) if ann is not float else (float,)
-        if ann is float or (float in args and all(a in (float, type(None)) for a in args)):
+        args = getattr(ann, "__args__", None) or (ann,)
+        kinds = [a for a in args if a is not type(None)]
+        if len(kinds) == 1 and kinds[0] in (float, int):
             out.append(name)
     return out
+
+
+def integer_fields(record: type[BaseModel]) -> list[str]:
+    """The record's ``int`` fields (a parameter setting one must be a whole number)."""
+    return [n for n in numeric_fields(record)
+            if int in (getattr(record.model_fields[n].annotation, "__args__", None)
+                       or (record.model_fields[n].annotation,))]
 
 
 class _Record(BaseModel):

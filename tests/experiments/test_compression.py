@@ -14,12 +14,7 @@ import pytest
 
 from plugdem.build.composite import PlugSpecimen
 from plugdem.experiments.base import get_experiment
-from plugdem.experiments.compression import (
-    TABLE16_PARAMETERS,
-    Compression,
-    cell_half_angle,
-    expand_parameters,
-)
+from plugdem.experiments.compression import Compression, cell_half_angle
 
 CELL = {"top_side": 0.032, "bottom_side": 0.018, "depth": 0.043}
 
@@ -69,16 +64,7 @@ def test_inclined_support_lays_one_face_on_it_and_the_other_level():
     assert zero == 0.0 and np.array_equal(up.positions, minus)
 
 
-def test_table16_names_expand_to_root_substrate_paths():
-    out = expand_parameters({"bonding_stiffness_n_per_m3": 5e6, "critical_stress_pa": 2e4,
-                             "interactions.substrate-steel.static_friction": 0.6})
-    assert out == {"bonds.root-substrate.normal_stiffness_per_area": 5e6,
-                   "bonds.root-substrate.shear_stiffness_per_area": 5e6,
-                   "bonds.root-substrate.critical_normal_stress": 2e4,
-                   "bonds.root-substrate.critical_shear_stress": 2e4,
-                   "interactions.substrate-steel.static_friction": 0.6}
-    assert set(TABLE16_PARAMETERS) == {"static_friction", "bonding_stiffness_n_per_m3",
-                                       "critical_stress_pa"}
+# the study's Table 16 names: plugdem.presets.ALIASES (tests/test_presets.py)
 
 
 # ---------------------------------------------------------------- settings

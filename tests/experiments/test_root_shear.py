@@ -14,13 +14,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from plugdem.experiments.base import get_experiment
-from plugdem.experiments.root_shear import (
-    TABLE9_PARAMETERS,
-    RootShear,
-    expand_parameters,
-    root_segment,
-)
-from plugdem.presets import load_preset
+from plugdem.experiments.root_shear import RootShear, root_segment
 
 STRENGTH = "bonds.root-root.critical_shear_stress"
 
@@ -46,17 +40,7 @@ def test_packed_segment_is_bonded_in_one_piece_without_overlaps():
     assert connected_components(g, directed=False)[0] == 1
 
 
-def test_parameter_names_expand_to_preset_paths():
-    assert len(TABLE9_PARAMETERS) == 11
-    out = expand_parameters({"X10": 2e6, "interactions.root-steel.restitution": 0.4})
-    assert out == {"bonds.root-root.critical_normal_stress": 2e6,
-                   "bonds.root-root.critical_shear_stress": 2e6,
-                   "interactions.root-steel.restitution": 0.4}
-    pre = load_preset("broccoli")
-    for paths in TABLE9_PARAMETERS.values():
-        for path in paths:
-            table, pair, key = path.split(".")
-            assert key in pre[table][pair], path
+# the study's X1–X11 names: plugdem.presets.ALIASES (tests/test_presets.py)
 
 
 # ---------------------------------------------------------------- settings

@@ -192,7 +192,9 @@ def test_bad_inputs_fail_before_any_simulation(monkeypatch):
         Transplant(quick=True, preset=no_tray)
     bad_table = dict(pre)
     bad_table["transplant"] = {**pre["transplant"], "needles": 3}
-    with pytest.raises(ValueError, match=r"\[transplant\] table has unknown"):
+    # the typed preset refuses it, naming the key and the settings
+    with pytest.raises(ValueError, match=r"\[transplant\] unknown key 'needles'; did you "
+                                         r"mean 'n_needles'"):
         Transplant(quick=True, preset=bad_table)
 
 

@@ -13,7 +13,7 @@ from plugdem.build.insertion import box_height_for, insert_spheres
 from plugdem.build.psd import DiscretePSD
 from plugdem.build.regions import BoxRegion
 from plugdem.engine.simulation import Simulation
-from plugdem.presets import interactions_from, load_preset, materials_from
+from plugdem.presets import as_preset, interactions_from, materials_from
 
 
 def substrate_psd(preset: dict) -> DiscretePSD:
@@ -44,7 +44,7 @@ def box_bed(
         raise ValueError(f"n_particles must be ≥ 1, got {n_particles}")
     if walls not in ("planes", "mesh"):
         raise ValueError(f"walls must be 'planes' or 'mesh', got {walls!r}")
-    pre = load_preset(preset) if isinstance(preset, str) else preset
+    pre = as_preset(preset)
     rng = np.random.default_rng(seed)
     psd = substrate_psd(pre)
     d = psd.sample(n_particles, rng)
