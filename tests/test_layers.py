@@ -34,3 +34,97 @@ def test_the_contract_catches_an_upward_import(tmp_path):
                          text=True, env=env)
     assert res.returncode != 0
     assert "plugdem.engine._layer_probe -> plugdem.experiments.base" in res.stdout
+
+
+# ---- import cycles ----------------------------------------------------------------------
+# Circles allowed for now, each a set of modules that may form one strongly connected
+# component. ONLY the checkpoint's: plugdem.io.checkpoint imports Simulation (whose
+# save/load import the checkpoint back), and `plugdem` for its version, whose
+# __init__ re-exports Simulation. Issue 13 gives the checkpoint a public
+# Simulation.state() / from_state() (another engineer's part); remove the entry then.
+ALLOWED_CYCLES = [
+    {"plugdem.engine.simulation", "plugdem.io.checkpoint", "plugdem"},
+]
+
+
+def import_cycles(graph) -> list[list[str]]:
+    """The strongly connected components of more than one module of a grimp graph
+    (Tarjan), each sorted: every module of one reaches every other through imports."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.find_modules_directly_imported_by(v)):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for m in sorted(graph.modules):
+        if m not in index:
+            visit(m)
+    return found
+
+
+def _edges(graph, cycle: list[str]) -> list[str]:
+    """The imports inside one cycle, with the line that makes each (for the message)."""
+    out = []
+    for a in cycle:
+        for b in sorted(graph.find_modules_directly_imported_by(a) & set(cycle)):
+            d = graph.get_import_details(importer=a, imported=b)
+            where = f" (line {d[0]['line_number']}: {d[0]['line_contents']})" if d else ""
+            out.append(f"{a} -> {b}{where}")
+    return out
+
+
+def test_no_import_cycles_between_plugdem_modules():
+    """No two modules of plugdem import each other, directly or round a longer loop,
+    imports inside functions included (grimp reports them). Imports under
+    ``if TYPE_CHECKING:`` are left out: they never run, they only name types for
+    annotations (a stage type's module names the plan's CalibrationBlock that way)."""
+    import grimp
+
+    graph = grimp.build_graph("plugdem", exclude_type_checking_imports=True, cache_dir=None)
+    bad = [c for c in import_cycles(graph) if not any(set(c) <= ok for ok in ALLOWED_CYCLES)]
+    assert not bad, "import cycles:\n" + "\n\n".join("\n".join(_edges(graph, c)) for c in bad)
+
+
+def test_the_cycle_check_finds_a_cycle():
+    """The check can fail: a three-module loop and a pair are found, a chain is not."""
+    import grimp
+
+    graph = grimp.ImportGraph()
+    for a, b in [("p.a", "p.b"), ("p.b", "p.c"), ("p.c", "p.a"), ("p.d", "p.e"),
+                 ("p.e", "p.d"), ("p.f", "p.a")]:
+        graph.add_import(importer=a, imported=b)
+    assert sorted(import_cycles(graph)) == [["p.a", "p.b", "p.c"], ["p.d", "p.e"]]
+
+
+def test_every_stage_type_has_a_report_section():
+    """The calibration's stage registry and the report's sections are keyed by the same
+    names; each stage type's schema carries its own ``type`` tag."""
+    from plugdem.calibration.stages import STAGE_TYPES
+    from plugdem.report.sections import SECTIONS
+
+    assert list(STAGE_TYPES) == ["screening", "ascent", "rsm", "optimise", "verify",
+                                 "joint", "check", "bayes"]
+    assert set(SECTIONS) == set(STAGE_TYPES)
+    for name, entry in STAGE_TYPES.items():
+        assert entry.schema.model_fields["type"].annotation.__args__ == (name,)

@@ -47,13 +47,13 @@ def app(*modules) -> typer.Typer:
 
 
 def runner_cli():
-    from plugdem.runner import cli
+    from plugdem.cli import runner as cli
 
     return cli
 
 
 def report_cli():
-    from plugdem.report import cli
+    from plugdem.cli import report as cli
 
     return cli
 

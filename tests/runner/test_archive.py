@@ -25,9 +25,9 @@ import typer
 from typer.testing import CliRunner
 
 from plugdem.calibration import Campaign, load_plan
-from plugdem.report.cli import register as register_report
+from plugdem.cli.report import register as register_report
+from plugdem.cli.runner import register
 from plugdem.runner import SerialExecutor
-from plugdem.runner.cli import register
 
 from .conftest import angle_plan, store_snapshot
 

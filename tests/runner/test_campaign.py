@@ -11,10 +11,10 @@ import typer
 from scipy.optimize import brentq, fsolve
 from typer.testing import CliRunner
 
+from plugdem.cli.runner import register
 from plugdem.experiments.standin import StandIn
 from plugdem.presets import load_preset
 from plugdem.runner import Store
-from plugdem.runner.cli import register
 
 from .conftest import store_snapshot
 

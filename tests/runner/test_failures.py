@@ -9,8 +9,8 @@ import typer
 from typer.testing import CliRunner
 
 from plugdem.calibration import Campaign, load_plan
+from plugdem.cli.runner import register
 from plugdem.runner import SerialExecutor, Store
-from plugdem.runner.cli import register
 
 from .conftest import PRESET, write_plan
 

@@ -47,7 +47,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_store(tmp_path, reference):
     plan_path = angle_plan(tmp_path, sleep=SLEEP)
     out = tmp_path / "out"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "plugdem.runner.cli", "calibrate", str(plan_path), "--out",
+        [sys.executable, "-m", "plugdem.cli", "calibrate", str(plan_path), "--out",
          str(out), "--workers", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
         start_new_session=True)
     db = out / "campaign.sqlite"

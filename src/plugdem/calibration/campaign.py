@@ -498,21 +498,7 @@ class Campaign:
         return outcome
 
     def _dispatch(self, stage, ctx, hold, point) -> st.StageOutput:
-        if stage.type == "screening":
-            return st.run_screening(stage, ctx)
-        if stage.type == "ascent":
-            return st.run_ascent(stage, ctx)
-        if stage.type == "rsm":
-            return st.run_rsm(stage, ctx)
-        if stage.type == "optimise":
-            return st.run_optimise(stage, ctx)
-        if stage.type == "verify":
-            return st.run_verify(stage, ctx)
-        if stage.type == "joint":
-            return st.run_joint(stage, ctx)
-        if stage.type == "bayes":
-            return st.run_bayes(stage, ctx, hold, point)
-        return st.run_check(stage, ctx, hold, point)
+        return st.stage_type(stage.type).run(stage, ctx, hold, point)
 
     @staticmethod
     def _adopted(block, adopted: dict[str, Any], current: dict[str, CalibratedValue]
@@ -611,45 +597,4 @@ def _safe(name: str) -> str:
 
 
 def _stage_line(out: st.StageOutput) -> str:
-    r = out.result
-    if out.type == "screening":
-        return f"selected {', '.join(r['selected'])} (ranking {', '.join(r['ranking'])})"
-    if out.type == "ascent":
-        return f"{r['stop']}; best step {r['best']}"
-    if out.type == "rsm":
-        parts = [f"{n}: R² {m['r2']:.4f}" for n, m in r["models"].items()
-                 if m.get("r2") is not None]
-        return f"{r['design']['kind']}, {r['design']['n_runs']} runs; " + ", ".join(parts)
-    if out.type == "optimise":
-        pt = ", ".join(f"{k} = {v:.4g}" for k, v in r["point"].items())
-        return f"optimum {pt} (desirability {r['solutions'][0]['desirability']:.3f})"
-    if out.type == "verify":
-        parts = [f"{n}: {row['mean']:.4g} ({row.get('relative_error_percent', 0) or 0:+.2f} %)"
-                 for n, row in r["responses"].items()]
-        return "; ".join(parts) + ("" if r["passed"] is None else
-                                   (" — within tolerance" if r["passed"]
-                                    else " — BEYOND TOLERANCE"))
-    if out.type == "joint":
-        pt = ", ".join(f"{k} = {v:.4g}" for k, v in r["optimum"]["point"].items())
-        return f"joint optimum {pt}"
-    if out.type == "check":
-        return "; ".join(f"{n} = {row['mean']:.4g}" for n, row in r["responses"].items())
-    if out.type == "bayes":
-        ci = (r.get("posterior") or {}).get("ci95", {})
-        pn = r.get("parameter_names", {})
-        parts = [f"{k} = {v:.4g}" + (f" [{ci[pn.get(k, k)][0]:.4g}, {ci[pn.get(k, k)][1]:.4g}]"
-                                      if pn.get(k, k) in ci and k == pn.get(k, k) else "")
-                 for k, v in r["point"].items()]
-        line = f"posterior mode {', '.join(parts)} (95 % CI)"
-        nid = (r.get("posterior") or {}).get("not_identified") or []
-        if nid:
-            line += f"; not identified: {', '.join(nid)}"
-        new = sum(len(x["proposals"]) for x in r.get("rounds", []))
-        line += f"; {r['n_runs_fitted']} runs fitted ({new} proposed)"
-        ver = (r.get("verification") or {}).get("responses") or {}
-        if ver:
-            line += "; at the mode " + ", ".join(
-                f"{n}: {row['mean']:.4g} ({row.get('relative_error_percent') or 0:+.2f} %)"
-                for n, row in ver.items())
-        return line + ("" if r.get("adopted") else " (reported, not adopted)")
-    return ""
+    return st.stage_type(out.type).line(out)

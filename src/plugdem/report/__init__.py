@@ -11,7 +11,7 @@ predicted vs actual, residual diagnostics, verification runs against the target;
 virtual tests' own curves; the Bayesian stage (corner plot, credible intervals beside
 the response-surface optimum, correlations, surrogate error, Sobol' indices beside the
 screening, what cannot be identified); and a final table against the reference study.
-``plugdem report DIR`` is the command (``plugdem.report.cli``); ``docs/report.md`` is
+``plugdem report DIR`` is the command (``plugdem.cli.report``); ``docs/report.md`` is
 the guide.
 """
 

@@ -72,12 +72,3 @@ def register(app: typer.Typer) -> None:
     """Add ``report`` to the ``plugdem`` command."""
     app.command("report")(report)
 
-
-def main() -> None:  # `python -m plugdem.report.cli DIR`
-    app = typer.Typer(add_completion=False, no_args_is_help=True)
-    register(app)
-    app()
-
-
-if __name__ == "__main__":
-    main()

@@ -252,7 +252,7 @@ def calibrate(
         executor.close()
     report_path = report_error = None
     if report:  # guarded: the campaign's outcome stands whatever the report does
-        from plugdem.report.cli import write_campaign_report
+        from plugdem.cli.report import write_campaign_report
 
         report_path, report_error = write_campaign_report(out)
     if as_json:
@@ -392,12 +392,3 @@ def register(app: typer.Typer) -> None:
     app.command("calibrate")(calibrate)
     app.command("status")(status)
 
-
-def main() -> None:  # `python -m plugdem.runner.cli …` until plugdem's CLI lists this module
-    app = typer.Typer(add_completion=False, no_args_is_help=True)
-    register(app)
-    app()
-
-
-if __name__ == "__main__":
-    main()

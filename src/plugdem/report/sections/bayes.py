@@ -11,7 +11,10 @@ from typing import Any
 from plugdem.report import bayes_figures as BF
 from plugdem.report import doe_figures as F
 from plugdem.report import html as H
+from plugdem.report.data import BlockInfo, StageInfo
 from plugdem.report.experiment_figures import ArtefactImage
+from plugdem.report.sections.parts import verification_table
+from plugdem.report.sections.registry import StageSection
 
 
 def _mean_err(row: dict[str, Any]) -> H.Cell:
@@ -25,7 +28,7 @@ def _ci(v) -> str:
     return "—" if not v else f"{H.fmt(v[0])} – {H.fmt(v[1])}"
 
 
-def render_bayes(b, blk, st, r: dict[str, Any]) -> None:
+def render(b, blk: BlockInfo, st: StageInfo, r: dict[str, Any]) -> None:
     post = r["posterior"]
     params = r["parameters"]
     units = r.get("param_units") or {}
@@ -171,13 +174,11 @@ def render_bayes(b, blk, st, r: dict[str, Any]) -> None:
 
     ver = (r.get("verification") or {}).get("responses") or {}
     if ver:
-        from plugdem.report.stage_sections import _verification_table
-
         b.add("<h4>Verification at the posterior mode</h4>")
         b.add(H.note("Replicate runs (each its own seed) at "
                      + ", ".join(f"{k} = {v:.5g}" for k, v in r["point"].items())
                      + "; predicted: the surrogate's mean with a 95 % interval for a new run."))
-        b.add(_verification_table(blk, ver))
+        b.add(verification_table(blk, ver))
         vunits = {n: blk.response_units(n) for n in ver}
         b.add(b.figure("verification", lambda: F.verification(ver, vunits),
                        "Verification at the posterior mode: replicates, mean ± sd, the "
@@ -209,3 +210,6 @@ def render_bayes(b, blk, st, r: dict[str, Any]) -> None:
     if warns:
         b.add('<p class="note warn"><b>Warnings.</b> ' + "<br>".join(
             escape(w) for w in warns) + "</p>")
+
+
+SECTION = StageSection("bayes", "Bayesian calibration", render)

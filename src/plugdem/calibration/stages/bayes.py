@@ -27,20 +27,119 @@ Artefacts (``BayesResult.save``) go to ``bayes/<block>/<stage>/`` in the campaig
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from plugdem import doe
-from plugdem.calibration.plan import RUN_STAGE_TYPES, BayesStage
-from plugdem.calibration.stages import (
+from plugdem.calibration.specs import StageSpec, fmt_bounds
+from plugdem.calibration.stages.common import (
+    StageCheck,
+    StageContext,
     StageError,
     StageOutput,
-    _centre_hold,
-    _goal,
-    _replicate_stats,
-    _runs_json,
+    StageType,
+    centre_hold,
+    replicate_stats,
+    runs_json,
+    target_goal,
 )
+
+
+class BayesStage(StageSpec):
+    """Bayesian calibration from the block's stored runs (beyond the study): a GP
+    surrogate per response, the posterior of the factors given the targets and their
+    spreads, identifiability, Sobol' indices; optional proposed runs; a verification at
+    the posterior mode. Reported beside the response-surface optimum; ``adopt = true``
+    makes the posterior mode the calibrated values."""
+
+    type: Literal["bayes"]
+    stages: list[str] | None = Field(None, description=(
+        "earlier stages of this block whose runs are used (default: every earlier "
+        "stage that ran experiments)"))
+    factors: list[str] | None = None
+    responses: list[str] | None = None
+    n_new: int = Field(0, ge=0, le=200)
+    rounds: int = Field(1, ge=1, le=20)
+    replicates: int = Field(3, ge=0)
+    adopt: bool = False
+    prior_bounds: Literal["plan", "runs"] | dict[str, tuple[float, float]] = "plan"
+    priors: dict[str, tuple[float, float]] | None = None
+    n_walkers: int = Field(32, ge=4)
+    n_steps: int = Field(2000, ge=50)
+    sobol_n: int = Field(4096, ge=0)
+    kernel: Literal["matern52", "matern32", "rbf"] = "matern52"
+    identifiability_threshold: float = Field(0.7, gt=0, le=1.5)
+
+    @model_validator(mode="after")
+    def _check(self) -> BayesStage:
+        if self.n_walkers % 2:
+            raise ValueError(f"n_walkers must be even (emcee's ensemble moves split the "
+                             f"walkers in two halves), got {self.n_walkers}")
+        n = self.sobol_n
+        if n and (n < 64 or n & (n - 1)):
+            raise ValueError(f"sobol_n must be 0 (no Sobol' indices) or a power of two ≥ 64, "
+                             f"got {n}")
+        if isinstance(self.prior_bounds, dict):
+            for name, (lo, hi) in self.prior_bounds.items():
+                if not lo < hi:
+                    raise ValueError(f"prior_bounds.{name}: low ({lo:g}) must be below high "
+                                     f"({hi:g})")
+        for name, (_, sd) in (self.priors or {}).items():
+            if not sd > 0:
+                raise ValueError(f"priors.{name}: [mean, sd] needs sd > 0, got {sd:g}")
+        return self
+
+
+def check(c: StageCheck) -> None:
+    """The names of stages, factors and responses it refers to, targets with spreads,
+    prior bounds inside physical bounds."""
+    st, block = c.stage, c.block
+    fnames, rnames = c.fnames, c.rnames
+    earlier = block.stages[: c.index]
+    labels = [s.label for s in earlier]
+    for n in st.stages or []:
+        if n not in labels:
+            c.add(f".stages: {n!r} is not an earlier stage of this block; earlier stages: "
+                  f"{', '.join(labels) or '(none)'}")
+    if not any(type(s).runs_experiments for s in earlier
+               if st.stages is None or s.label in st.stages):
+        c.add(": a bayes stage needs the runs of an earlier stage (screening, ascent, rsm, "
+              "verify, joint, check or bayes) to fit its surrogates; add one before it")
+    factors = st.factors or fnames
+    for n in st.factors or []:
+        if n not in fnames:
+            c.add(f".factors: {n!r} is not a factor of this block; factors: "
+                  f"{', '.join(fnames) or '(none)'}")
+    if not factors:
+        c.add(": needs at least one factor to calibrate")
+    if 2 * len(factors) > st.n_walkers:
+        c.add(f".n_walkers: {st.n_walkers} walkers for {len(factors)} factors; emcee needs "
+              f"at least 2 per factor ({2 * len(factors)})")
+    for n in st.responses or []:
+        if n not in rnames:
+            c.add(f".responses: {n!r} is not a response of this block; responses: "
+                  f"{', '.join(rnames) or '(none)'}")
+    chosen = [r for r in block.responses if r.name in (st.responses or rnames)]
+    if not any(r.target is not None for r in chosen):
+        c.add(": no response with a 'target' to calibrate against")
+    for r in chosen:
+        if r.target is not None and r.spread is None:
+            c.add(f": response {r.name!r} has a target but no 'spread' (the standard "
+                  "deviation of the measurement sets the likelihood's width)")
+    bounds = st.prior_bounds if isinstance(st.prior_bounds, dict) else {}
+    for key, table in (("prior_bounds", bounds), ("priors", st.priors or {})):
+        for n in table:
+            if n not in factors:
+                c.add(f".{key}: {n!r} is not a factor of this stage; factors: "
+                      f"{', '.join(factors) or '(none)'}")
+    for n, (lo, hi) in bounds.items():
+        if n in fnames:
+            plo, phi = block.factor(n).physical_bounds
+            if lo < plo or hi > phi:
+                c.add(f".prior_bounds.{n}: [{lo:g}, {hi:g}] leaves the physical bounds "
+                      f"{fmt_bounds((plo, phi))} of {n}")
 
 
 def _pname(spec) -> str:
@@ -79,7 +178,7 @@ def _used_stage_labels(stage: BayesStage, ctx) -> list[str]:
     earlier = ctx.block.stages[:index]
     if stage.stages:
         return list(stage.stages)
-    return [s.label for s in earlier if s.type in RUN_STAGE_TYPES]
+    return [s.label for s in earlier if type(s).runs_experiments]
 
 
 def _screening(ctx, rnames: list[str], pnames: dict[str, str]) -> tuple[dict, str | None]:
@@ -111,7 +210,7 @@ def _reference_optimum(ctx, stage_index: int, targets: dict[str, float | None]
             continue
         specs = [ctx.block.response_spec(n) for n in names]
         try:
-            res = doe.optimize([out.models[n] for n in names], [_goal(p) for p in specs],
+            res = doe.optimize([out.models[n] for n in names], [target_goal(p) for p in specs],
                                seed=ctx.seed(s.label, "bayes-reference"), n_solutions=1)
         except doe.DoeInputError:
             continue
@@ -134,8 +233,10 @@ def _latest_verify(ctx, stage_index: int) -> dict[str, Any] | None:
     return None
 
 
-def run_bayes_stage(stage: BayesStage, ctx, hold: dict[str, float],
-                    point: dict[str, float] | None) -> StageOutput:
+def run(stage: BayesStage, ctx: StageContext, hold: dict[str, float],
+        point: dict[str, float] | None) -> StageOutput:
+    """Surrogates of the stored runs, the posterior, optional proposed runs, a
+    verification at the posterior mode, the comparison with the response-surface optimum."""
     from plugdem.bayes import BayesInputError, calibrate_bayes
 
     block = ctx.block
@@ -221,7 +322,7 @@ def run_bayes_stage(stage: BayesStage, ctx, hold: dict[str, float],
                    for f in specs if f.units}
 
     # values of the block's other factors in new runs: as calibrated so far, else held
-    base_hold = _centre_hold(block, names, hold)
+    base_hold = centre_hold(block, names, hold)
     fixed_others = {k: v for k, v in (point or {}).items() if k not in names}
 
     def run_params(theta: dict[str, float]) -> dict[str, float]:
@@ -296,7 +397,7 @@ def run_bayes_stage(stage: BayesStage, ctx, hold: dict[str, float],
             if not vals.size:
                 raise StageError(f"{where}: no verification run at the posterior mode gave "
                                  f"{n!r}")
-            row = _replicate_stats(spec.target, spec.spread, vals)
+            row = replicate_stats(spec.target, spec.spread, vals)
             pred = final.posterior_predictive["map"][n]
             noise = final.surrogates[n].noise_std_
             half = 1.96 * math.sqrt(pred["surrogate_std"] ** 2 + noise ** 2)
@@ -357,7 +458,7 @@ def run_bayes_stage(stage: BayesStage, ctx, hold: dict[str, float],
         "screening_stage": screening_stage, "surrogate_cv": cv,
         "verification": verification, "reference": comparison, "adopted": stage.adopt,
         "warnings": list(dict.fromkeys(final.warnings + warnings)),
-        "runs": _runs_json(own_records),
+        "runs": runs_json(own_records),
     })
     paths = _save(final, ctx.artefact_dir(stage.label))
     not_id = result["not_identified"]
@@ -399,3 +500,27 @@ def _response_units(block, rnames: list[str]) -> dict[str, str]:
         if u:
             out[n] = u
     return out
+
+
+def line(out: StageOutput) -> str:
+    r = out.result
+    ci = (r.get("posterior") or {}).get("ci95", {})
+    pn = r.get("parameter_names", {})
+    parts = [f"{k} = {v:.4g}" + (f" [{ci[pn.get(k, k)][0]:.4g}, {ci[pn.get(k, k)][1]:.4g}]"
+                                  if pn.get(k, k) in ci and k == pn.get(k, k) else "")
+             for k, v in r["point"].items()]
+    text = f"posterior mode {', '.join(parts)} (95 % CI)"
+    nid = (r.get("posterior") or {}).get("not_identified") or []
+    if nid:
+        text += f"; not identified: {', '.join(nid)}"
+    new = sum(len(x["proposals"]) for x in r.get("rounds", []))
+    text += f"; {r['n_runs_fitted']} runs fitted ({new} proposed)"
+    ver = (r.get("verification") or {}).get("responses") or {}
+    if ver:
+        text += "; at the mode " + ", ".join(
+            f"{n}: {row['mean']:.4g} ({row.get('relative_error_percent') or 0:+.2f} %)"
+            for n, row in ver.items())
+    return text + ("" if r.get("adopted") else " (reported, not adopted)")
+
+
+STAGE = StageType("bayes", BayesStage, run, check, line, order=80)

@@ -1,4 +1,4 @@
-"""CLI commands of the engine layer: ``plugdem demo`` and ``plugdem bench``."""
+"""``plugdem demo`` and ``plugdem bench``: the engine's demonstration and benchmark."""
 
 from __future__ import annotations
 

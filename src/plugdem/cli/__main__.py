@@ -1,0 +1,5 @@
+"""``python -m plugdem.cli …``: the ``plugdem`` command."""
+
+from plugdem.cli import main
+
+main()
