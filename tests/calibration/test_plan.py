@@ -63,10 +63,17 @@ def test_target_outside_physical_bounds(plan_dict):
 
 
 def test_factor_range_outside_physical_bounds(plan_dict):
+    # the bounds are the record field's (Interaction.restitution), no preset needed
+    plan_dict["calibration"][0]["factors"][0] = {
+        "name": "interactions.a-b.restitution", "low": 0.2, "high": 1.3}
+    msg = problems(plan_dict)
+    assert "interactions.a-b.restitution" in msg and "[0.2, 1.3]" in msg and "[0, 1]" in msg
+    # a path that names no record field has no bounds to guess from its name: the
+    # preset check refuses it
     plan_dict["calibration"][0]["factors"][0] = {
         "name": "x.restitution", "low": 0.2, "high": 1.3}
     msg = problems(plan_dict)
-    assert "x.restitution" in msg and "[0.2, 1.3]" in msg and "[0, 1]" in msg
+    assert "[x] has no parameter 'restitution'" in msg and "a, b, c" in msg
 
 
 def test_rsm_on_undefined_factor_and_missing_previous_stage(plan_dict):
@@ -381,7 +388,7 @@ def test_calibrate_refuses_a_misspelt_parameter_with_exit_2(tmp_path):
 
 def test_prepare_accepts_a_joint_factor_that_must_be_positive(tmp_path):
     """A joint stage's factor has no value at prepare time: its path is checked, not a
-    stand-in value (0 is outside (0, inf) for a bond stiffness)."""
+    stand-in value (0 is outside (0, inf) for a shear modulus)."""
     import tomllib
 
     from plugdem.calibration.campaign import Campaign
@@ -390,15 +397,15 @@ def test_prepare_accepts_a_joint_factor_that_must_be_positive(tmp_path):
     src = example_plans()["broccoli"]
     data = tomllib.loads(src.read_text())
     repose = next(b for b in data["calibration"] if b["name"] == "repose")
-    path = "bonds.substrate-substrate.normal_stiffness_per_area"
-    repose["factors"].append({"name": path, "low": 1e7, "high": 1e8})
+    path = "materials.substrate.shear_modulus"  # one the repose test uses
+    repose["factors"].append({"name": path, "low": 1e6, "high": 1e7})
     slide = next(b for b in data["calibration"] if b["name"] == "slide")
     joint = next(s for s in slide["stages"] if s["type"] == "joint")
     joint["factors"] = [*joint["factors"], path]
     plan = parse_plan(data, source=str(src))
     camp = Campaign(plan, tmp_path / "c")
     camp.prepare()  # no CampaignInputError
-    # and the old code's stand-in value check is what failed: 0 is not a stiffness
+    # and the old code's stand-in value check is what failed: 0 is not a modulus
     from plugdem.presets import apply_params
 
     with pytest.raises(ValueError, match="outside"):

@@ -1,7 +1,7 @@
 """The experiment-figure mapping and the study table, on synthetic runs (the DEM
 experiments themselves are too slow for the report's tests). The synthetic curves use
-the names the experiment modules write, and a test reads those modules to check that
-they still write them."""
+the names the experiments declare (``Experiment.curves``; ``Experiment.run`` refuses a
+Result with an undeclared one), and the figures may read nothing else."""
 
 from __future__ import annotations
 
@@ -37,10 +37,9 @@ def test_force_displacement_with_the_yield_point(tmp_path):
     assert marks and marks[0].get_ydata()[0] == pytest.approx(4.27)
     assert ax.get_xlabel() == "platen travel beyond the specimen top (mm)"
     assert ax.get_ylabel() == "force (N)"
-    # the curve names may differ: metres are scaled to mm, force_N is accepted
+    # no guessing at other spellings: only the declared names are read
     r2 = run({"displacement_m": d / 1e3, "force_N": f}, {"yield_force_N": 4.27})
-    fig2 = E.draw(spec("compression", "force_displacement"), [r2], tmp_path / "y")
-    assert fig2.axes[0].lines[0].get_xdata().max() == pytest.approx(6.0)
+    assert E.draw(spec("compression", "force_displacement"), [r2], tmp_path / "y") is None
 
 
 def test_missing_curves_are_skipped_with_the_names_looked_for(tmp_path):
@@ -203,46 +202,39 @@ def _synthetic(experiment):
 REAL = ("compression", "root_shear", "direct_shear", "repose", "slide", "drop")
 
 
-def _used_names(spec, curves):
-    """The curve (and response-pattern) names a spec picked from ``curves``."""
-    names = set()
-    for attr in ("x", "y", "fit", "sigma", "tau", "time", "broken", "intact"):
-        for name, _ in getattr(spec, attr, ()) or ():
-            if name in curves:
-                names.add(name)
-                break
-    for attr in ("x_pattern", "y_pattern", "smooth_pattern", "peak_pattern"):
-        pat = getattr(spec, attr, "")
-        if pat:
-            names.add(pat.replace("_{k}", ""))
-    if isinstance(spec, E.PileSpec):
-        names |= {spec.positions, spec.radii}
-    return names
-
-
 @pytest.mark.parametrize("experiment", REAL)
-def test_every_figure_of_the_real_experiments_draws_from_the_names_they_write(
+def test_every_figure_of_the_real_experiments_draws_from_their_declared_names(
         experiment, tmp_path):
-    from importlib import resources
+    from plugdem.experiments.base import declared_name, get_experiment
 
-    source = (resources.files("plugdem") / "experiments" / f"{experiment}.py").read_text()
+    cls = get_experiment(experiment)
     curves, responses = _synthetic(experiment)
+    # the synthetic runs are shaped like the real ones: declared names only
+    assert all(declared_name(cls.curves, n) for n in curves), experiment
+    assert all(declared_name(cls.responses, n) for n in responses), experiment
     r = run(curves, responses)
     drawn = 0
     for s in E.specs_for(experiment):
+        assert E.undeclared(s, experiment) == [], (experiment, s.name)
         if not E.expected(s, experiment):
             continue
         fig = E.draw(s, [r], tmp_path / s.name)
         assert fig is not None and not isinstance(fig, E.ArtefactImage), s.name
         drawn += 1
-        for name in _used_names(s, curves):
-            # written as a dict key ("name": ...) or an f-string (f"name_{k}")
-            assert f'"{name}"' in source or f'"{name}_{{k}}"' in source \
-                or f'f"{name}_{{k}}"' in source, (experiment, s.name, name)
-        for resp in (*getattr(s, "mark_y", ()), *getattr(s, "mark_x", ())):
-            if resp in responses:
-                assert f'"{resp}"' in source, (experiment, resp)
-    assert drawn == len(E.EXPERIMENT_FIGURES[experiment]) + (experiment in E.BOND_EXPERIMENTS)
+    bonds = E.expected(E.BOND_CURVES, experiment)
+    assert bonds == (experiment in ("compression", "root_shear", "drop"))
+    assert drawn == len(E.EXPERIMENT_FIGURES[experiment]) + bonds
+
+
+def test_a_figure_naming_an_undeclared_curve_is_refused(monkeypatch):
+    bad = E.CurveSpec("guess", "guessed", ("displacement_m", 1e3), ("force_n", 1.0), "x", "y",
+                      mark_y="yield_force_N")
+    monkeypatch.setitem(E.EXPERIMENT_FIGURES, "compression", [bad])
+    assert E.undeclared(bad, "compression") == ["curve 'displacement_m'",
+                                                "response 'yield_force_N'"]
+    with pytest.raises(ValueError, match="reads curve 'displacement_m', response "
+                                         "'yield_force_N', which 'compression' does not"):
+        E.specs_for("compression")
 
 
 def test_bond_curves_only_expected_where_recorded():

@@ -76,7 +76,7 @@ from plugdem.build.psd import DiscretePSD
 from plugdem.build.regions import Difference, truncated_pyramid_region
 from plugdem.engine.integrate import rayleigh_time
 from plugdem.engine.simulation import Simulation
-from plugdem.presets import contact_radius_scale, load_preset, simulation_from
+from plugdem.presets import as_preset, contact_radius_scale, simulation_from
 
 RECIPE_VERSION = 2  # bump when the recipe changes: cached specimens are then rebuilt
 
@@ -139,7 +139,7 @@ def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_sc
             the strike-off a quarter of it. The criterion is not reached in practice
             (the bed levels off above it), so this sets the cost of a build.
     """
-    pre = load_preset(preset) if isinstance(preset, str) else preset
+    pre = as_preset(preset)
     _check_preset(pre)
     keep = {k: pre[k] for k in ("materials", "interactions", "bonds", "contact_radius_scale",
                                 "root", "cell", "substrate_psd") if k in pre}
@@ -167,9 +167,9 @@ def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_sc
             "settle_max_time_s": float(settle_max_time_s)}
 
 
-def _check_preset(pre: dict) -> None:
-    """Refuse, naming the missing or bad entry, a preset the composite cannot be built
-    from (the root's own fields are checked by RootArchitecture)."""
+def _check_preset(pre) -> None:
+    """Refuse, naming the missing entry, a preset (a :class:`plugdem.presets.Preset`,
+    its tables already validated) the composite cannot be built from."""
     for key in ("materials", "interactions", "bonds", "root", "cell", "substrate_psd"):
         if key not in pre:
             raise ValueError(f"plug: the preset has no [{key}] table")
@@ -180,15 +180,7 @@ def _check_preset(pre: dict) -> None:
         if f"{a}-{b}" not in pre["bonds"] and f"{b}-{a}" not in pre["bonds"]:
             raise ValueError(f"plug: the preset has no bond parameters for {a}-{b} "
                              f"([bonds.\"{a}-{b}\"]); the composite bonds that pair")
-    cell = pre["cell"]
-    for k in ("top_side", "bottom_side", "depth"):
-        v = cell.get(k)
-        if not (isinstance(v, int | float) and not isinstance(v, bool) and 0 < v <= 1.0):
-            raise ValueError(f"plug: cell.{k} must be a length in (0, 1] m, got {v!r}")
-    if cell["top_side"] < cell["bottom_side"]:
-        raise ValueError(f"plug: cell.top_side ({cell['top_side']!r}) must be ≥ "
-                         f"cell.bottom_side ({cell['bottom_side']!r}): the cell widens upwards")
-    root_architecture(pre["root"])  # raises a ValueError (pydantic) naming the bad field
+    # the [cell] and [root] tables themselves were checked by plugdem.presets.Preset
 
 
 def _quick_architecture(arch, scale: float):
@@ -360,6 +352,17 @@ def plug(preset: str | dict = "broccoli", *, quick: bool = False, seed: int = 0,
     info = dict(info)
     info["from_cache"] = hit
     return sim, info
+
+
+#: the preset parameters a composite rebuilt by :meth:`PlugSpecimen.add_to` takes from
+#: the simulation it is added to (the run's): its particles' materials, their
+#: interactions and bonds. Its geometry, sizes and contact radii stay those of the
+#: preset :func:`plug` built it from.
+SPECIMEN_PARAMETERS = (
+    "materials.root.*", "materials.substrate.*",
+    "interactions.root-root.*", "interactions.root-substrate.*",
+    "interactions.substrate-substrate.*",
+    "bonds.root-root.*", "bonds.root-substrate.*", "bonds.substrate-substrate.*")
 
 
 @dataclass

@@ -304,6 +304,45 @@ class Campaign:
                     resolve_param(preset_doc, n)
                 except ValueError as exc:
                     raise CampaignInputError(f"{where}: {exc}") from None
+        unused = self._unused_parameters()
+        if unused:
+            raise CampaignInputError(unused[0] if len(unused) == 1 else
+                                     f"{len(unused)} parameters no run would use:\n- "
+                                     + "\n- ".join(unused))
+
+    def _unused_parameters(self) -> list[str]:
+        """Factors, fixed parameters and ``also`` targets that no experiment of their
+        block applies (per its ``parameters_used``): each would pass every check and
+        change nothing. The plan's ``[fixed]`` needs one experiment of the plan that
+        uses it. (A joint stage's factors are factors of its blocks: checked there.)"""
+        from plugdem.experiments.base import get_experiment
+
+        def refused(where: str, what: str, path: str, labels: list[str]) -> str | None:
+            names = list(dict.fromkeys(self.plan.block(lb).experiment for lb in labels))
+            if any(get_experiment(n).uses_parameter(path) for n in names):
+                return None
+            if len(names) == 1:
+                used = ", ".join(get_experiment(names[0]).parameters_used) or "(nothing)"
+                return (f"{where}: {what} {path!r} is not used by experiment {names[0]!r}, "
+                        f"so it would change nothing; {names[0]!r} uses {used}")
+            return (f"{where}: {what} {path!r} is used by none of the plan's experiments "
+                    f"({', '.join(names)}), so it would change nothing; each lists what it "
+                    "uses in its parameters_used (docs/experiments/)")
+
+        out = []
+        labels = [b.label for b in self.plan.calibration]
+        for p in self.plan.fixed:
+            out.append(refused("[fixed]", "fixed parameter", p, labels))
+        for i, block in enumerate(self.plan.calibration):
+            where = f"calibration[{i}] ({block.label})"
+            for f in block.factors:
+                out.append(refused(where, "factor", f.name, [block.label]))
+                for p in f.also:
+                    out.append(refused(where, f"factor {f.name!r} ties (also)", p,
+                                       [block.label]))
+            for p in block.fixed:
+                out.append(refused(where, "fixed parameter", p, [block.label]))
+        return [m for m in out if m is not None]
 
     def _open_store(self) -> Store:
         path = self.out_dir / STORE_NAME

@@ -92,6 +92,8 @@ def run(
         hint = [LIST_HINT.format(preset=preset)] if any("parameter '" in ln
                                                         for ln in lines) else []
         raise _fail(*lines, *hint) from None
+    if unused := get_experiment(test).unused_parameters(params):
+        raise _fail(*unused)
     try:
         cls = get_experiment(test)
         exp = cls(preset=preset, quick=quick, out_dir=out, vtk=vtk, plots=bool(out),

@@ -13,11 +13,13 @@ VTK written by the experiment).
 
 from __future__ import annotations
 
+import fnmatch
 import json
 import math
 import os
+import re
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -25,6 +27,61 @@ from typing import Any, ClassVar
 import numpy as np
 
 import plugdem
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A declared curve of an experiment's Result: its unit and what it is."""
+
+    unit: str
+    description: str = ""
+
+
+# a {placeholder} in a declared name: a key such as a normal stress (50, 12.5) or an index
+_KEY = r"[A-Za-z0-9.+\-]+"
+
+
+def _name_regex(pattern: str) -> re.Pattern:
+    parts = re.split(r"\{[A-Za-z_]*\}", pattern)
+    return re.compile("^" + _KEY.join(re.escape(p) for p in parts) + "$")
+
+
+def declared_name(declared: Iterable[str], name: str) -> str | None:
+    """The declaration (``"profile_{k}_r"`` or an exact name) that covers ``name``, or
+    None. A ``{…}`` placeholder stands for one key without underscores (``50``, ``3``,
+    ``12.5``)."""
+    for d in declared:
+        if d == name or ("{" in d and _name_regex(d).match(name)):
+            return d
+    return None
+
+
+def _swapped_pair(path: str) -> str | None:
+    keys = path.split(".")
+    if len(keys) == 3 and keys[0] in ("interactions", "bonds") and keys[1].count("-") == 1:
+        a, b = keys[1].split("-")
+        return f"{keys[0]}.{b}-{a}.{keys[2]}"
+    return None
+
+
+def parameter_used(patterns: Iterable[str], path: str) -> bool:
+    """Whether the dotted parameter ``path`` matches one of ``patterns`` (glob patterns
+    such as ``interactions.substrate-substrate.*``); a material pair matches in either
+    order (``interactions.steel-substrate.*`` covers ``interactions.substrate-steel.…``)."""
+    paths = [path, *filter(None, [_swapped_pair(path)])]
+    return any(fnmatch.fnmatchcase(p, pat) for pat in patterns for p in paths)
+
+
+def wall_material(name: str) -> tuple[str, ...]:
+    """The parameters of a wall material that act (elastic constants: walls have no
+    mass, so the density does nothing)."""
+    return tuple(f"materials.{name}.{f}" for f in ("poisson", "shear_modulus",
+                                                    "youngs_modulus"))
+
+
+class UndeclaredOutputError(TypeError):
+    """An experiment's Result carries a response or curve its class does not declare
+    (a programming error in the experiment, not a user's input error)."""
 
 
 @dataclass
@@ -125,12 +182,63 @@ def _jsonable(o):
 class Experiment:
     """Base class of the virtual tests (see the module docstring).
 
-    Subclasses set ``name`` and ``responses`` (name → unit), implement ``_run(params,
-    seed)`` returning a Result, and accept ``quick: bool`` plus their own settings.
+    Subclasses implement ``_run(params, seed)`` returning a Result, accept ``quick:
+    bool`` plus their own settings, and declare at class level what they offer:
+
+    * ``responses``: name → unit of every response the Result may carry;
+    * ``curves``: name → :class:`Curve` of every curve it may carry; a ``{k}`` in a
+      name stands for a key (``profile_{k}_r``: one per sector);
+    * ``parameters_used``: glob patterns of the dotted preset paths the test really
+      applies from ``params`` (``interactions.substrate-substrate.*``). A campaign
+      refuses a factor no experiment of its block uses (:func:`parameter_used`), and
+      ``plugdem run --set`` a path the test does not use.
+
+    :meth:`run` checks the Result against ``responses`` and ``curves``: anything
+    undeclared raises :class:`UndeclaredOutputError`.
     """
 
     name: ClassVar[str] = "experiment"
     responses: ClassVar[dict[str, str]] = {}
+    curves: ClassVar[dict[str, Curve]] = {}
+    parameters_used: ClassVar[tuple[str, ...]] = ()
+
+    @classmethod
+    def uses_parameter(cls, path: str) -> bool:
+        """Whether this test applies the parameter ``path`` (see ``parameters_used``); an
+        alias (:data:`plugdem.presets.ALIASES`: ``X9``) when it sets a path it applies."""
+        from plugdem.presets import ALIASES
+
+        alias = ALIASES.get(path)
+        return any(parameter_used(cls.parameters_used, p)
+                   for p in (alias.paths if alias is not None else [path]))
+
+    @classmethod
+    def unused_parameters(cls, paths: Iterable[str]) -> list[str]:
+        """A message for each of ``paths`` this test does not apply (empty: all used)."""
+        return [f"parameter {p!r} is not used by the {cls.name} test, so it would change "
+                f"nothing; {cls.name} uses: {', '.join(cls.parameters_used) or '(none)'}"
+                for p in paths if not cls.uses_parameter(p)]
+
+    def check_result(self, result: Result) -> None:
+        """Raise :class:`UndeclaredOutputError` if ``result`` carries a response or curve
+        this class does not declare, or a response in another unit than declared."""
+        problems = []
+        for n, r in result.responses.items():
+            d = declared_name(self.responses, n)
+            if d is None:
+                problems.append(f"response {n!r} is not declared")
+            elif r.unit != self.responses[d]:
+                problems.append(f"response {n!r} is in {r.unit!r}, declared in "
+                                f"{self.responses[d]!r}")
+        problems += [f"curve {n!r} is not declared" for n in result.curves
+                     if declared_name(self.curves, n) is None]
+        if problems:
+            where = f"{type(self).__module__}.{type(self).__qualname__}"
+            raise UndeclaredOutputError(
+                f"experiment {self.name!r}: " + "; ".join(problems) + f" (declare it in "
+                f"{where}.responses / .curves; declared responses: "
+                f"{', '.join(self.responses) or '(none)'}; curves: "
+                f"{', '.join(self.curves) or '(none)'})")
 
     def __init__(self, *, preset: str | dict = "broccoli", quick: bool = False,
                  out_dir: str | None = None, vtk: bool = False, plots: bool = False,
@@ -155,6 +263,7 @@ class Experiment:
         params = dict(params or {})
         t0 = time.perf_counter()
         result = self._run(params, int(seed))
+        self.check_result(result)
         result.wall_time_s = time.perf_counter() - t0
         result.seed = int(seed)
         result.inputs = {"params": params, "settings": self.settings()}

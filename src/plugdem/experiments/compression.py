@@ -51,11 +51,18 @@ from pathlib import Path
 
 import numpy as np
 
-from plugdem.build.composite import PlugSpecimen, plug
+from plugdem.build.composite import SPECIMEN_PARAMETERS, PlugSpecimen, plug
 from plugdem.engine.motion import Translate
-from plugdem.experiments.base import Experiment, Response, Result, register
+from plugdem.experiments.base import (
+    Curve,
+    Experiment,
+    Response,
+    Result,
+    register,
+    wall_material,
+)
 from plugdem.experiments.yield_point import METHODS, find_yield, plot_yield
-from plugdem.presets import apply_params, load_preset, simulation_from
+from plugdem.presets import Preset, as_preset, expand_aliases, simulation_from
 
 SUPPORTS = ("inclined", "upright")
 
@@ -64,27 +71,6 @@ SUPPORTS = ("inclined", "upright")
 #: particles), a slower platen and 8 mm (see the module docstring for the costs)
 QUICK = dict(platen_speed_m_s=0.1, max_displacement_m=6e-3, relax_time_s=0.01)
 STANDARD = dict(platen_speed_m_s=0.01, max_displacement_m=8e-3, relax_time_s=0.05)
-
-#: the study's Table 16 path (root–substrate static friction, bond stiffness, critical
-#: stress), as dotted preset parameters; "bonding stiffness" sets both the normal and
-#: shear stiffness per area, "critical stress" both critical stresses
-TABLE16_PARAMETERS = {
-    "static_friction": ["interactions.root-substrate.static_friction"],
-    "bonding_stiffness_n_per_m3": ["bonds.root-substrate.normal_stiffness_per_area",
-                                   "bonds.root-substrate.shear_stiffness_per_area"],
-    "critical_stress_pa": ["bonds.root-substrate.critical_normal_stress",
-                           "bonds.root-substrate.critical_shear_stress"],
-}
-
-
-def expand_parameters(params: dict[str, float]) -> dict[str, float]:
-    """``{"bonding_stiffness_n_per_m3": 8e6, "interactions.root-steel.restitution": 0.4}``
-    → dotted paths only (Table 16 names expanded, see :data:`TABLE16_PARAMETERS`)."""
-    out: dict[str, float] = {}
-    for k, v in params.items():
-        for path in TABLE16_PARAMETERS.get(k, [k]):
-            out[path] = v
-    return out
 
 
 def _positive(name: str, value, allowed: str = "> 0") -> float:
@@ -131,13 +117,26 @@ class Compression(Experiment):
         threads: numba threads (None: the engine's choice); not a setting of the test
             (results do not depend on it).
 
-    ``params`` are dotted preset paths, or the study's Table 16 names
-    (:data:`TABLE16_PARAMETERS`: ``static_friction``, ``bonding_stiffness_n_per_m3``,
+    ``params`` are dotted preset paths, or the study's Table 16 names (aliases in
+    :data:`plugdem.presets.ALIASES`: ``static_friction``, ``bonding_stiffness_n_per_m3``,
     ``critical_stress_pa``, each setting the root–substrate values it lists).
     """
 
     responses = {"yield_force_n": "N", "yield_displacement_mm": "mm",
                  "elastic_slope_n_per_mm": "N/mm"}
+    curves = {"displacement_mm": Curve("mm", "platen travel beyond the specimen top "
+                                             "(< 0 before contact)"),
+              "force_n": Curve("N", "the particles' push on the platen"),
+              "fit_force_n": Curve("N", "the yield polynomial (NaN before contact)"),
+              "time_s": Curve("s", "time since loading started"),
+              "bonds_broken": Curve("count", "bonds broken since loading started"),
+              "break_time_s": Curve("s", "time of each bond break"),
+              "break_mode": Curve("", "how each bond broke (text)")}
+    # the composite is rebuilt with the run's materials, interactions and bonds; the
+    # support and platen are steel. The support's angle follows cell.* but the plug
+    # does not (it is the preset's): cell.* is not a parameter of this test
+    parameters_used = (*SPECIMEN_PARAMETERS, *wall_material("steel"),
+                       "interactions.root-steel.*", "interactions.substrate-steel.*")
 
     def __init__(self, *, support: str = "inclined", platen_speed_m_s: float | None = None,
                  max_displacement_m: float | None = None, relax_time_s: float | None = None,
@@ -210,8 +209,8 @@ class Compression(Experiment):
         self._threads = threads
 
     # ------------------------------------------------------------------ set-up
-    def _preset(self) -> dict:
-        return load_preset(self.preset) if isinstance(self.preset, str) else self.preset
+    def _preset(self) -> Preset:
+        return as_preset(self.preset)
 
     def _placed(self, spec: PlugSpecimen, cell: dict):
         """The specimen in the rig's pose, the support plane (point, normal) and its
@@ -258,7 +257,7 @@ class Compression(Experiment):
 
     # ------------------------------------------------------------------ the test
     def _run(self, params, seed):
-        pre = apply_params(self._preset(), expand_parameters(params))
+        pre = self._preset().with_params(params)  # Table 16 names expand there
         sim, ids, binfo, incl_deg = self._build(pre, seed)
         mass = float(np.sum(sim.particles.masses))
         # relax on the support
@@ -324,7 +323,7 @@ class Compression(Experiment):
                 "particles_lost": len(sim.removed_ids), "bonds_initial": bonds0,
                 "bonds_broken": len(breaks), "dt_s": sim.dt, "steps": sim.step_count,
                 "sample_every_steps": every,
-                "parameters_expanded": expand_parameters(params),
+                "parameters_expanded": expand_aliases(params),
                 "peak_force_n": float(force.max()) if force.size else math.nan}
         res = Result(self.name, {
             "yield_force_n": Response(yp.yield_force_n, "N",

@@ -66,7 +66,14 @@ from plugdem.build.regions import CylinderRegion
 from plugdem.engine.integrate import rayleigh_time
 from plugdem.engine.motion import Servo, Translate, trapezoid
 from plugdem.engine.simulation import Simulation
-from plugdem.experiments.base import Experiment, Response, Result, register
+from plugdem.experiments.base import (
+    Curve,
+    Experiment,
+    Response,
+    Result,
+    register,
+    wall_material,
+)
 from plugdem.experiments.mohr_coulomb import fit_mohr_coulomb, table3_measured
 from plugdem.experiments.slide import (
     _scaled_psd,
@@ -207,9 +214,27 @@ class DirectShear(Experiment):
         >>> r["friction_angle_deg"], r["cohesion_kpa"]       # doctest: +SKIP
     """
 
+    # the peak at each normal stress σ ({k} = f"{σ:g}", kPa), the study's by name
     responses = {"friction_angle_deg": "deg", "cohesion_kpa": "kPa", "mohr_coulomb_r2": "1",
+                 "peak_shear_stress_kpa_{k}": "kPa",
                  **{f"peak_shear_stress_kpa_{_key(s)}": "kPa"
                     for s in STUDY_NORMAL_STRESSES_KPA}}
+    # per normal stress σ ({k} = f"{σ:g}", kPa)
+    curves = {"normal_stress_kpa": Curve("kPa", "the normal stresses (one per test)"),
+              "peak_shear_stress_kpa": Curve("kPa", "peak shear stress at each"),
+              "displacement_mm_{k}": Curve("mm", "shear displacement of the upper ring"),
+              "shear_stress_kpa_{k}": Curve("kPa", "shear stress τ = F / A"),
+              "shear_stress_smoothed_kpa_{k}": Curve("kPa", "τ smoothed over smoothing_mm"),
+              "normal_stress_kpa_{k}": Curve("kPa", "normal stress on the loading plate"),
+              "lower_ring_shear_stress_kpa_{k}": Curve("kPa", "F_x on the lower ring / A"),
+              "plate_height_mm_{k}": Curve("mm", "loading-plate height"),
+              "time_s_{k}": Curve("s", "time since shearing started")}
+    # the specimen is built with the run's materials and contact-radius scale (the cache
+    # key holds them), settled with the preset's interactions; the run's interactions and
+    # bond spec are set before loading
+    parameters_used = ("materials.substrate.*", *wall_material(STEEL),
+                       "interactions.substrate-substrate.*", "interactions.substrate-steel.*",
+                       "bonds.substrate-substrate.*", "contact_radius_scale.substrate")
 
     def __init__(self, *, diameter_mm: float | None = None, height_mm: float | None = None,
                  gap_mm: float = 0.5, n_segments: int | None = None,

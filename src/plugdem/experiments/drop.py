@@ -38,9 +38,16 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from plugdem.build.composite import PlugSpecimen, plug
-from plugdem.experiments.base import Experiment, Response, Result, register
-from plugdem.presets import apply_params, load_preset, simulation_from
+from plugdem.build.composite import SPECIMEN_PARAMETERS, PlugSpecimen, plug
+from plugdem.experiments.base import (
+    Curve,
+    Experiment,
+    Response,
+    Result,
+    register,
+    wall_material,
+)
+from plugdem.presets import as_preset, simulation_from
 
 ORIENTATIONS = ("upright", "inverted")
 QUICK = dict(duration_s=0.03)
@@ -82,6 +89,18 @@ class Drop(Experiment):
 
     responses = {"substrate_mass_lost_percent": "%", "bonds_broken_percent": "%",
                  "root_bonds_broken": "count", "intact": "bool"}
+    curves = {"time_s": Curve("s", "times of the bond history"),
+              "bonds_intact": Curve("count", "intact bonds"),
+              "bonds_broken": Curve("count", "bonds broken (cumulative)"),
+              "plate_time_s": Curve("s", "times of the plate-force record"),
+              "plate_force_n": Curve("N", "the composite's push on the plate (> 0 down)"),
+              "break_time_s": Curve("s", "time of each bond break"),
+              "break_mode": Curve("", "how each bond broke (text)"),
+              "final_positions": Curve("m", "sphere centres (N × 3) after the run"),
+              "final_radii": Curve("m", "their radii"),
+              "final_in_main_body": Curve("bool", "whether each is in the main body")}
+    parameters_used = (*SPECIMEN_PARAMETERS, *wall_material("steel"),
+                       "interactions.root-steel.*", "interactions.substrate-steel.*")
 
     def __init__(self, *, drop_height_m: float = 0.3, orientation: str = "upright",
                  start_gap_m: float = 0.5e-3, duration_s: float | None = None,
@@ -131,8 +150,8 @@ class Drop(Experiment):
         return math.sqrt(2.0 * 9.81 * self.drop_height_m)
 
     def _run(self, params, seed):
-        base_pre = load_preset(self.preset) if isinstance(self.preset, str) else self.preset
-        pre = apply_params(base_pre, params)
+        base_pre = as_preset(self.preset)
+        pre = base_pre.with_params(params)
         base, binfo = plug(base_pre, quick=self.quick, seed=seed, progress=self.progress,
                            threads=self._threads, **self.plug_options)
         spec = PlugSpecimen.from_simulation(base)

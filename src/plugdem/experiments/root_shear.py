@@ -38,10 +38,11 @@ Measurement: the blade force :math:`F = F_{wall,z}` (the root's push on the blad
 ``info``: displacement at the peak, residual force (mean F over the last 20 % of the
 travel), bonds broken.
 
-Calibration parameters: :data:`TABLE9_PARAMETERS` maps the study's X1–X11 to dotted
-preset paths (SI units: X2 in Pa, X9 in N/m³, X10 in Pa, X11 in m); ``params`` may use
-the X names or the paths. X9 "bonding stiffness" sets both the normal and the shear
-stiffness per area, X10 "critical stress" both critical stresses.
+Calibration parameters: the aliases X1–X11 (:data:`plugdem.presets.ALIASES`) map the
+study's Table 9 factors to dotted preset paths (SI units: X2 in Pa, X9 in N/m³, X10 in
+Pa, X11 in m); ``params`` may use the X names or the paths. X9 "bonding stiffness"
+sets both the normal and the shear stiffness per area, X10 "critical stress" both
+critical stresses.
 """
 
 from __future__ import annotations
@@ -53,31 +54,21 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from plugdem.engine.motion import Translate
-from plugdem.experiments.base import Experiment, Response, Result, register
+from plugdem.experiments.base import (
+    Curve,
+    Experiment,
+    Response,
+    Result,
+    register,
+    wall_material,
+)
 from plugdem.presets import (
-    apply_params,
+    as_preset,
     bond_specs_from,
     contact_radius_scale,
-    load_preset,
+    expand_aliases,
     simulation_from,
 )
-
-#: the study's Table 9 factors → preset paths (SI units)
-TABLE9_PARAMETERS: dict[str, list[str]] = {
-    "X1": ["materials.root.poisson"],                                   # root Poisson ratio
-    "X2": ["materials.root.shear_modulus"],                             # Pa (study: MPa)
-    "X3": ["interactions.root-root.restitution"],
-    "X4": ["interactions.root-root.static_friction"],
-    "X5": ["interactions.root-root.rolling_friction"],                  # "dynamic (rolling)"
-    "X6": ["interactions.root-steel.restitution"],
-    "X7": ["interactions.root-steel.static_friction"],
-    "X8": ["interactions.root-steel.rolling_friction"],
-    "X9": ["bonds.root-root.normal_stiffness_per_area",                 # N/m³ (study: GN/m³)
-           "bonds.root-root.shear_stiffness_per_area"],
-    "X10": ["bonds.root-root.critical_normal_stress",                   # Pa (study: MPa)
-            "bonds.root-root.critical_shear_stress"],
-    "X11": ["bonds.root-root.disk_radius"],                             # m (study: mm)
-}
 
 MODES = ("chain", "packed")
 CLAMPS = ("both", "one")
@@ -85,15 +76,6 @@ QUICK = dict(blade_speed_m_s=0.02)
 STANDARD = dict(blade_speed_m_s=1e-3)
 BOND_GAP_FRACTION = 0.05
 _SQ3 = math.sqrt(3.0)
-
-
-def expand_parameters(params: dict[str, float]) -> dict[str, float]:
-    """``{"X9": 5e9, "interactions.root-steel.restitution": 0.4}`` → dotted paths only."""
-    out: dict[str, float] = {}
-    for k, v in params.items():
-        for path in TABLE9_PARAMETERS.get(k, [k]):
-            out[path] = v
-    return out
 
 
 def _cross_section(radius: float, s: float) -> np.ndarray:
@@ -186,6 +168,20 @@ class RootShear(Experiment):
     """
 
     responses = {"peak_shear_force_n": "N"}
+    curves = {"displacement_mm": Curve("mm", "blade travel beyond first touch"),
+              "force_n": Curve("N", "the root's push on the blade"),
+              "time_s": Curve("s", "simulated time"),
+              "bonds_broken": Curve("count", "bonds broken (cumulative)"),
+              "break_time_s": Curve("s", "time of each bond break"),
+              "break_mode": Curve("", "how each bond broke (text)"),
+              "positions": Curve("m", "sphere centres (N × 3) of the root segment"),
+              "radii": Curve("m", "their radii"),
+              "clamped": Curve("bool", "whether each sphere is clamped")}
+    # the root is built in every run from the run's preset (X1–X11 names expand to
+    # these paths, plugdem.presets.ALIASES)
+    parameters_used = ("materials.root.*", *wall_material("steel"),
+                       "interactions.root-root.*", "interactions.root-steel.*",
+                       "bonds.root-root.*", "contact_radius_scale.root")
 
     def __init__(self, *, diameter_m: float = 1.15e-3, length_m: float = 12e-3,
                  mode: str = "chain", sphere_diameter_m: float | None = None,
@@ -231,8 +227,7 @@ class RootShear(Experiment):
                 f"{self.blade_width_m + 2 * self.clearance_m + 2 * self.diameter_m:g} m")
 
     def _run(self, params, seed):
-        pre = load_preset(self.preset) if isinstance(self.preset, str) else self.preset
-        pre = apply_params(pre, expand_parameters(params))
+        pre = as_preset(self.preset).with_params(params)  # X1–X11 expand there
         x, r, pairs = root_segment(self.diameter_m, self.length_m, self.mode,
                                    self.sphere_diameter_m)
         spec = bond_specs_from(pre)[("root", "root")]
@@ -300,7 +295,7 @@ class RootShear(Experiment):
                                 for m in sorted({b.mode for b in breaks})},
                 "peak_displacement_mm": float(disp[ip] * 1e3),
                 "residual_force_n": float(force[tail].mean()),
-                "parameters_expanded": expand_parameters(params),
+                "parameters_expanded": expand_aliases(params),
                 "bond_spec_root_root": pre["bonds"]["root-root"],
                 "dt_s": sim.dt, "steps": sim.step_count, "sample_every_steps": every}
         res = Result(self.name, {"peak_shear_force_n": Response(

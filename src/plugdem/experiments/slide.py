@@ -67,13 +67,19 @@ from plugdem.build.psd import DiscretePSD
 from plugdem.build.regions import BoxRegion
 from plugdem.engine.motion import Rotate
 from plugdem.engine.simulation import Simulation
-from plugdem.experiments.base import Experiment, Response, Result, register
+from plugdem.experiments.base import (
+    Curve,
+    Experiment,
+    Response,
+    Result,
+    register,
+    wall_material,
+)
 from plugdem.presets import (
-    apply_params,
+    as_preset,
     bond_specs_from,
     contact_radius_scale,
     interactions_from,
-    load_preset,
     simulation_from,
 )
 
@@ -123,9 +129,9 @@ def _scaled_psd(preset: dict, scale: float) -> DiscretePSD:
 
 
 def run_preset(preset: str | dict, params: dict[str, float]) -> tuple[dict, dict]:
-    """(base preset, preset with ``params`` applied as dotted paths)."""
-    base = load_preset(preset) if isinstance(preset, str) else copy.deepcopy(preset)
-    return base, apply_params(base, params)
+    """(base preset, preset with ``params`` applied as dotted paths), as mutable dicts."""
+    base = as_preset(preset)
+    return base.to_dict(), base.with_params(params).to_dict()
 
 
 def apply_run_parameters(sim: Simulation, pre: dict) -> None:
@@ -222,6 +228,19 @@ class Slide(Experiment):
     """
 
     responses = {"sliding_angle_deg": "deg"}
+    curves = {"time_s": Curve("s", "time since tilting started"),
+              "angle_deg": Curve("deg", "plate angle"),
+              "displacement_m": Curve("m", "mean bed displacement down the plate"),
+              "displacement_mm": Curve("mm", "the same in mm"),
+              "velocity_m_s": Curve("m/s", "mean bed velocity relative to the plate"),
+              "velocity_mm_s": Curve("mm/s", "the same in mm/s"),
+              "particles_on_plate": Curve("count", "bed spheres still on the plate")}
+    # the bed is built with the run's materials and contact-radius scale (the cache key
+    # holds them), settled with the preset's interactions; the run's interactions and
+    # bond spec are set before tilting
+    parameters_used = ("materials.substrate.*", *wall_material(STEEL),
+                       "interactions.substrate-substrate.*", "interactions.substrate-steel.*",
+                       "bonds.substrate-substrate.*", "contact_radius_scale.substrate")
 
     def __init__(self, *, bed_length_mm: float | None = None, bed_width_mm: float | None = None,
                  bed_height_mm: float | None = None, particle_scale: float | None = None,

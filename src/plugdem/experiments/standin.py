@@ -18,12 +18,15 @@ import time
 
 import numpy as np
 
-from plugdem.experiments.base import Experiment, Response, Result, register
+from plugdem.experiments.base import Curve, Experiment, Response, Result, register
 
 
 @register("standin")
 class StandIn(Experiment):
     responses = {"y1": "deg", "y2": "deg"}
+    curves = {"t": Curve("s", "sample times (0 … 1)"),
+              "y": Curve("deg", "a constant signal equal to y1")}
+    parameters_used = ("x.a", "x.b", "x.c")
 
     def __init__(self, *, noise: float = 0.05, fail_above: float | None = None,
                  sleep_s: float = 0.0, **kw):

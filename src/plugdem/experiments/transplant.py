@@ -76,8 +76,15 @@ from scipy.ndimage import uniform_filter1d
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from plugdem.build.composite import PlugSpecimen, plug
-from plugdem.experiments.base import Experiment, Response, Result, register
+from plugdem.build.composite import SPECIMEN_PARAMETERS, PlugSpecimen, plug
+from plugdem.experiments.base import (
+    Curve,
+    Experiment,
+    Response,
+    Result,
+    register,
+    wall_material,
+)
 from plugdem.experiments.transplant_rig import (
     PHASES,
     GripperPath,
@@ -91,7 +98,7 @@ from plugdem.experiments.transplant_rig import (
 )
 from plugdem.geometry.mesh import TriangleMesh
 from plugdem.geometry.primitives import cylinder
-from plugdem.presets import apply_params, load_preset, simulation_from
+from plugdem.presets import Preset, as_preset, simulation_from
 
 #: the quick and standard values of the settings that differ (see the docs for costs);
 #: a preset's [transplant] table and the keyword arguments override them
@@ -366,6 +373,39 @@ class Transplant(Experiment):
                  "substrate_left_in_cell_percent": "%", "substrate_lost_percent": "%",
                  "bonds_broken_percent": "%", "root_bonds_broken": "count",
                  "success": "bool"}
+    # {snapshot}: gripped, extracted, released
+    curves = {"time_s": Curve("s", "time since the gripper started"),
+              "phase": Curve("index", "phase of each sample (index into PHASES)"),
+              "needle_force_n": Curve("N", "force on each needle (samples × needles × 3)"),
+              "needle_vertical_force_n": Curve("N", "its vertical component"),
+              "needle_radial_force_n": Curve("N", "its radial component"),
+              "total_vertical_force_n": Curve("N", "vertical force on all needles"),
+              "total_vertical_force_filtered_n": Curve("N", "the same, filtered"),
+              "total_horizontal_force_n": Curve("N", "horizontal force on all needles"),
+              "ejector_force_n": Curve("N", "force on the ejector pin (samples × 3)"),
+              "insertion_travel_mm": Curve("mm", "needle travel along its axis"),
+              "lift_mm": Curve("mm", "gripper lift"),
+              "bonds_broken": Curve("count", "bonds broken since the gripper started"),
+              "snap_{snapshot}_time_s": Curve("s", "time of the snapshot"),
+              "snap_{snapshot}_positions": Curve("m", "sphere centres (N × 3)"),
+              "snap_{snapshot}_radii": Curve("m", "sphere radii"),
+              "snap_{snapshot}_is_root": Curve("bool", "whether each sphere is root"),
+              "snap_{snapshot}_needles": Curve("m", "needle axes (needles × 2 × 3)"),
+              "snap_{snapshot}_ejector_lift_m": Curve("m", "ejector lift"),
+              "break_time_s": Curve("s", "time of each bond break"),
+              "break_pair": Curve("", "material pair of each broken bond (text)"),
+              "break_mode": Curve("", "how each bond broke (text)"),
+              "break_position_m": Curve("m", "where each bond broke (breaks × 3)")}
+    # the composite is rebuilt with the run's materials, interactions and bonds; needles
+    # and ejector are steel, the tray its own material; transplant.<setting> varies the
+    # gripper. The tray follows cell.* but the plug does not: cell.* is not a parameter
+    parameters_used = (*SPECIMEN_PARAMETERS, *wall_material(NEEDLE_MATERIAL),
+                       *wall_material(TRAY_MATERIAL),
+                       f"interactions.root-{NEEDLE_MATERIAL}.*",
+                       f"interactions.substrate-{NEEDLE_MATERIAL}.*",
+                       f"interactions.root-{TRAY_MATERIAL}.*",
+                       f"interactions.substrate-{TRAY_MATERIAL}.*",
+                       *(f"{PRESET_TABLE}.{k}" for k in SETTING_PARAMETERS))
 
     def __init__(self, *, plug_options: dict | None = None, threads: int | None = None,
                  **kw):
@@ -396,8 +436,8 @@ class Transplant(Experiment):
         check_gripper(self._settings, pre["cell"])
 
     # ------------------------------------------------------------------ set-up
-    def _preset(self) -> dict:
-        return load_preset(self.preset) if isinstance(self.preset, str) else self.preset
+    def _preset(self) -> Preset:
+        return as_preset(self.preset)
 
     def _resolve(self, pre: dict, over: dict[str, float]) -> TransplantSettings:
         """The settings: defaults < the preset's [transplant] < constructor < ``over``."""
@@ -489,7 +529,7 @@ class Transplant(Experiment):
     # ------------------------------------------------------------------ the test
     def _run(self, params, seed):
         s, preset_params = self._split(self._preset(), params)
-        pre = apply_params(self._preset(), preset_params)  # unknown paths fail here
+        pre = self._preset().with_params(preset_params)  # unknown paths fail here
         _check_preset(pre)
         cell = pre["cell"]
         check_gripper(s, cell)

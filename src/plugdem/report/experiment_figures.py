@@ -2,52 +2,31 @@
 
 A run's ``Result`` is saved as JSON (responses, settings) + NPZ (curves) in its run
 folder (``runs/<key[:2]>/<key>/``). What to draw for an experiment is a small table,
-:data:`EXPERIMENT_FIGURES`: for each figure, the candidate curve names (with a scale
-to the plotted unit) and the responses that mark a point on it. The names are the
-ones ``plugdem/experiments/<name>.py`` writes (listed per experiment below); the first
-candidate present is used. A figure whose curves no run has falls back to the run's
-own PNG when the plan asked for ``plots = true`` (``image`` keys), else it is skipped
-and the report says which names it looked for: a renamed curve costs one line here,
-not a failed report.
-
-Curves each experiment writes (``Result.curves``):
-
-* ``repose`` — ``positions`` (N × 3, m), ``radii`` (m) of the spheres on the tray,
-  ``profile_<k>_r`` / ``profile_<k>_z`` (surface profile per sector); file
-  ``side_view_png`` with ``plots``;
-* ``slide`` — ``time_s``, ``angle_deg``, ``displacement_m`` / ``displacement_mm``,
-  ``velocity_m_s`` / ``velocity_mm_s``, ``particles_on_plate``; file ``plot``;
-* ``direct_shear`` — ``normal_stress_kpa`` and ``peak_shear_stress_kpa`` (one value per
-  normal stress), and per normal stress σ (``f"{σ:g}"``) ``displacement_mm_<σ>``,
-  ``shear_stress_kpa_<σ>``, ``shear_stress_smoothed_kpa_<σ>``, ``normal_stress_kpa_<σ>``,
-  ``lower_ring_shear_stress_kpa_<σ>``, ``plate_height_mm_<σ>``, ``time_s_<σ>``; responses
-  ``peak_shear_stress_kpa_<σ>``; file ``plot``;
-* ``compression`` — ``displacement_mm`` (platen travel beyond the specimen top; < 0
-  before contact), ``force_n``, ``fit_force_n`` (the yield polynomial), ``time_s``,
-  ``bonds_broken``, ``break_time_s``, ``break_mode``; files ``force_displacement_png``,
-  ``bond_breaks_png``;
-* ``root_shear`` — ``displacement_mm``, ``force_n``, ``time_s``, ``bonds_broken``,
-  ``break_time_s``, ``break_mode``, ``positions``, ``radii``, ``clamped``; file
-  ``force_displacement_png``;
-* ``drop`` — ``time_s``, ``bonds_intact``, ``bonds_broken``, ``plate_time_s``,
-  ``plate_force_n``, ``break_time_s``, ``break_mode``, ``final_positions``,
-  ``final_radii``, ``final_in_main_body``; file ``bond_breaks_png``.
+:data:`EXPERIMENT_FIGURES`: for each figure, the curves it plots (each with a scale to
+the plotted unit) and the responses that mark a point on it. Every name is one the
+experiment *declares* (its class's ``curves`` and ``responses``,
+:class:`plugdem.experiments.base.Experiment`; ``Experiment.run`` refuses a Result with
+anything undeclared), and :func:`specs_for` refuses a figure that names anything else:
+a renamed curve is an error here, not a figure that silently disappears. A figure whose
+curves a run lacks falls back to the run's own PNG when the plan asked for
+``plots = true`` (``image`` keys), else it is skipped and the report says which names it
+looked for.
 
 Kinds:
 
 * :class:`CurveSpec` — y against x for up to a few runs (the verification replicates),
   optionally with a fitted curve (dashed) and a marked point (yield point, peak,
   sliding onset) from the responses;
-* :class:`FamilySpec` — one curve per member of a family (``shear_stress_kpa_<σ>`` vs
-  ``displacement_mm_<σ>``: direct shear at each normal stress), raw and smoothed, with
+* :class:`FamilySpec` — one curve per member of a family (``shear_stress_kpa_{k}`` vs
+  ``displacement_mm_{k}``: direct shear at each normal stress), raw and smoothed, with
   each member's peak;
 * :class:`MohrCoulombSpec` — peak shear stress vs normal stress with the fitted
   Mohr–Coulomb line τ = c + σ tan φ, beside the study's Table 3 measurements;
 * :class:`PileSpec` — the pile's side view with the fitted flanks and the surface
   profiles of every sector, recomputed from ``positions`` and ``radii`` with the run's
   own measurement settings (:func:`plugdem.experiments.pile.measure_repose_angle`);
-* :class:`BondSpec` — bond breaks over time, for every experiment that records them
-  (a note when an experiment that should record them has not).
+* :class:`BondSpec` — bond breaks over time, for every experiment that declares the
+  bond curves (a note when such a run lacks them).
 """
 
 from __future__ import annotations
@@ -56,7 +35,7 @@ import json
 import math
 import re
 import shutil
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -65,22 +44,22 @@ import numpy as np
 
 from plugdem.report import style as S
 
-Candidates = tuple[tuple[str, float], ...]  # (curve name, multiply by) in order of preference
+CurveRef = tuple[str, float]  # (declared curve name, multiply by to get the plotted unit)
 
 
 @dataclass(frozen=True)
 class CurveSpec:
     name: str
     title: str
-    x: Candidates
-    y: Candidates
+    x: CurveRef
+    y: CurveRef
     xlabel: str
     ylabel: str
-    mark_y: tuple[str, ...] = ()  # responses giving the marked point's y
-    mark_x: tuple[str, ...] = ()  # responses giving its x (else found on the curve)
+    mark_y: str = ""  # response giving the marked point's y
+    mark_x: str = ""  # response giving its x (else found on the curve)
     mark_label: str = ""
     mark_vertical: bool = False  # mark_x as a vertical line (e.g. sliding onset angle)
-    fit: Candidates = ()  # a fitted curve over the same x, drawn dashed
+    fit: CurveRef | None = None  # a fitted curve over the same x, drawn dashed
     fit_label: str = "fit"
     fit_x_min: float | None = None  # draw the fit only where x ≥ this
     image: tuple[str, ...] = ()  # the run's own figure (artefact keys) if the curves lack
@@ -105,10 +84,10 @@ class FamilySpec:
 @dataclass(frozen=True)
 class MohrCoulombSpec:
     name: str = "mohr_coulomb"
-    sigma: Candidates = (("normal_stress_kpa", 1.0),)
-    tau: Candidates = (("peak_shear_stress_kpa", 1.0),)
-    phi: tuple[str, ...] = ("friction_angle_deg",)
-    cohesion: tuple[str, ...] = ("cohesion_kpa",)
+    sigma: CurveRef = ("normal_stress_kpa", 1.0)
+    tau: CurveRef = ("peak_shear_stress_kpa", 1.0)
+    phi: str = "friction_angle_deg"
+    cohesion: str = "cohesion_kpa"
     image: tuple[str, ...] = ()
     caption: str = ("Peak shear stress against normal stress with the fitted Mohr–Coulomb "
                     "line τ = c + σ tan φ of each run, beside the study's measurements "
@@ -134,11 +113,9 @@ class PileSpec:
 @dataclass(frozen=True)
 class BondSpec:
     name: str = "bond_breaks"
-    time: Candidates = (("bond_time_s", 1.0), ("bonds_time_s", 1.0), ("bond_history_time_s", 1.0),
-                        ("time_s", 1.0))
-    broken: Candidates = (("bonds_broken", 1.0), ("broken_bonds", 1.0), ("bond_broken", 1.0),
-                          ("n_broken_bonds", 1.0))
-    intact: Candidates = (("bonds_intact", 1.0), ("intact_bonds", 1.0), ("bond_intact", 1.0))
+    time: CurveRef = ("time_s", 1.0)
+    broken: CurveRef = ("bonds_broken", 1.0)
+    intact: CurveRef = ("bonds_intact", 1.0)  # drawn where the experiment declares it
     image: tuple[str, ...] = ("bond_breaks_png",)
     caption: str = ("Cumulative number of broken bonds over the test (dotted, right axis: "
                     "bonds still intact, where the test records them).")
@@ -155,25 +132,22 @@ Spec = CurveSpec | FamilySpec | MohrCoulombSpec | PileSpec | BondSpec
 
 STUDY_PHI_DEG, STUDY_COHESION_KPA = 23.89, 11.59  # shared/spec/PAPER.md §1
 
-_DISP = (("displacement_mm", 1.0), ("platen_displacement_mm", 1.0), ("displacement_m", 1e3))
-_FORCE = (("force_n", 1.0), ("force_N", 1.0), ("platen_force_n", 1.0), ("force", 1.0))
+_DISP = ("displacement_mm", 1.0)
+_FORCE = ("force_n", 1.0)
 
 EXPERIMENT_FIGURES: dict[str, list[Spec]] = {
     "compression": [CurveSpec(
         "force_displacement", "Composite compression", _DISP, _FORCE,
         "platen travel beyond the specimen top (mm)", "force (N)",
-        mark_y=("yield_force_n", "yield_force_N", "yield_limit_n"),
-        mark_x=("yield_displacement_mm",), mark_label="yield point",
-        fit=(("fit_force_n", 1.0),), fit_label="polynomial fit", fit_x_min=0.0,
+        mark_y="yield_force_n", mark_x="yield_displacement_mm", mark_label="yield point",
+        fit=("fit_force_n", 1.0), fit_label="polynomial fit", fit_x_min=0.0,
         image=("force_displacement_png",),
         caption="Force–displacement curves of the composite (root + substrate) between the "
                 "platens, the polynomial fit (dashed) and the yield point found on it.")],
     "root_shear": [CurveSpec(
-        "shear_force_displacement", "Single-root shear", _DISP,
-        (("shear_force_n", 1.0), ("force_n", 1.0), ("force_N", 1.0)),
+        "shear_force_displacement", "Single-root shear", _DISP, _FORCE,
         "blade displacement beyond first touch (mm)", "shear force (N)",
-        mark_y=("peak_shear_force_n", "root_shear_force_n", "peak_force_n", "shear_force_n"),
-        mark_label="peak", image=("force_displacement_png",),
+        mark_y="peak_shear_force_n", mark_label="peak", image=("force_displacement_png",),
         caption="Blade force against displacement of the single-root shear test (elastic "
                 "rise, fibre fracture, residual friction) with the peak, the measured "
                 "response.")],
@@ -188,42 +162,94 @@ EXPERIMENT_FIGURES: dict[str, list[Spec]] = {
         MohrCoulombSpec()],
     "repose": [PileSpec()],
     "slide": [
-        CurveSpec("slide_displacement", "Tilting plate: displacement", (("angle_deg", 1.0),),
-                  (("displacement_mm", 1.0), ("displacement_m", 1e3)), "plate angle (deg)",
-                  "bed displacement along the plate (mm)", mark_x=("sliding_angle_deg",),
+        CurveSpec("slide_displacement", "Tilting plate: displacement", ("angle_deg", 1.0),
+                  ("displacement_mm", 1.0), "plate angle (deg)",
+                  "bed displacement along the plate (mm)", mark_x="sliding_angle_deg",
                   mark_label="sliding angle", mark_vertical=True, image=("plot",),
                   caption="Mean displacement of the substrate bed along the plate against "
                           "the plate angle; dashed vertical: the measured sliding angle "
                           "(onset of continuous sliding)."),
-        CurveSpec("slide_velocity", "Tilting plate: velocity", (("angle_deg", 1.0),),
-                  (("velocity_mm_s", 1.0), ("velocity_m_s", 1e3)), "plate angle (deg)",
-                  "bed velocity relative to the plate (mm/s)", mark_x=("sliding_angle_deg",),
+        CurveSpec("slide_velocity", "Tilting plate: velocity", ("angle_deg", 1.0),
+                  ("velocity_mm_s", 1.0), "plate angle (deg)",
+                  "bed velocity relative to the plate (mm/s)", mark_x="sliding_angle_deg",
                   mark_label="sliding angle", mark_vertical=True,
                   caption="Mean velocity of the bed relative to the plate against the plate "
                           "angle: the sliding angle is where it rises past the threshold for "
                           "good.")],
     "drop": [CurveSpec(
-        "plate_force", "Drop: force on the plate", (("plate_time_s", 1e3),),
-        (("plate_force_n", 1.0),), "time (ms)", "force on the plate (N)",
+        "plate_force", "Drop: force on the plate", ("plate_time_s", 1e3),
+        ("plate_force_n", 1.0), "time (ms)", "force on the plate (N)",
         caption="Force of the composite on the plate during the impact.")],
     "standin": [CurveSpec(
-        "standin_signal", "Stand-in signal", (("t", 1.0),), (("y", 1.0),),
+        "standin_signal", "Stand-in signal", ("t", 1.0), ("y", 1.0),
         "time (s)", "y1 (deg)",
         caption="The analytic stand-in's recorded signal (a constant equal to y1): it only "
                 "shows that curves are read from the runs' NPZ files.")],
 }
 BOND_CURVES = BondSpec()
-# experiments whose runs record bond breaks: a note when their curves are missing
-BOND_EXPERIMENTS = frozenset({"compression", "root_shear", "drop"})
+
+
+def _declaration(experiment: str) -> tuple[dict[str, Any], dict[str, str]]:
+    """(declared curves, declared responses) of an experiment ({} for an unknown one)."""
+    from plugdem.experiments.base import get_experiment
+
+    try:
+        cls = get_experiment(experiment)
+    except ValueError:
+        return {}, {}
+    return dict(cls.curves), dict(cls.responses)
+
+
+def spec_names(spec: Spec) -> tuple[list[str], list[str]]:
+    """(curve names, response names) a figure reads; ``{k}`` patterns as written."""
+    if isinstance(spec, CurveSpec):
+        curves = [spec.x[0], spec.y[0], *([spec.fit[0]] if spec.fit else [])]
+        return curves, [n for n in (spec.mark_x, spec.mark_y) if n]
+    if isinstance(spec, FamilySpec):
+        return ([p for p in (spec.x_pattern, spec.y_pattern, spec.smooth_pattern) if p],
+                [spec.peak_pattern] if spec.peak_pattern else [])
+    if isinstance(spec, MohrCoulombSpec):
+        return [spec.sigma[0], spec.tau[0]], [spec.phi, spec.cohesion]
+    if isinstance(spec, PileSpec):
+        return [spec.positions, spec.radii], [spec.response]
+    return [spec.time[0], spec.broken[0], spec.intact[0]], []
+
+
+def undeclared(spec: Spec, experiment: str) -> list[str]:
+    """The names ``spec`` reads that ``experiment`` does not declare (bond curves are
+    optional: :func:`expected` decides whether they are drawn)."""
+    if isinstance(spec, BondSpec):
+        return []
+    from plugdem.experiments.base import declared_name
+
+    curves, responses = _declaration(experiment)
+    c, r = spec_names(spec)
+    return ([f"curve {n!r}" for n in c if declared_name(curves, n) is None]
+            + [f"response {n!r}" for n in r if declared_name(responses, n) is None])
 
 
 def specs_for(experiment: str) -> list[Spec]:
-    return [*EXPERIMENT_FIGURES.get(experiment, []), BOND_CURVES]
+    """The figures of ``experiment``: its :data:`EXPERIMENT_FIGURES` and the bond figure.
+    A figure naming a curve or response the experiment does not declare is a
+    programming error (``ValueError``)."""
+    specs = EXPERIMENT_FIGURES.get(experiment, [])
+    for s in specs:
+        if bad := undeclared(s, experiment):
+            raise ValueError(f"report figure {s.name!r} of experiment {experiment!r} reads "
+                             f"{', '.join(bad)}, which {experiment!r} does not declare "
+                             "(its class's curves / responses)")
+    return [*specs, BOND_CURVES]
 
 
 def expected(spec: Spec, experiment: str) -> bool:
-    """Whether a missing figure deserves a note (bond curves only where recorded)."""
-    return not isinstance(spec, BondSpec) or experiment in BOND_EXPERIMENTS
+    """Whether a missing figure deserves a note: the bond figure only for experiments
+    that declare the bond curves."""
+    if not isinstance(spec, BondSpec):
+        return True
+    from plugdem.experiments.base import declared_name
+
+    curves, _ = _declaration(experiment)
+    return all(declared_name(curves, n) for n in (spec.time[0], spec.broken[0]))
 
 
 @dataclass
@@ -236,17 +262,16 @@ class RunCurves:
     artefacts: dict[str, str] = field(default_factory=dict)
     settings: dict[str, Any] = field(default_factory=dict)
 
-    def pick(self, cands: Candidates) -> tuple[np.ndarray, str] | None:
-        for name, scale in cands:
-            if name in self.curves:
-                return np.asarray(self.curves[name], dtype=float) * scale, name
-        return None
+    def pick(self, ref: CurveRef | None) -> np.ndarray | None:
+        """The curve ``ref`` names, scaled, or None where the run lacks it."""
+        if ref is None or ref[0] not in self.curves:
+            return None
+        return np.asarray(self.curves[ref[0]], dtype=float) * ref[1]
 
-    def response(self, names: Sequence[str]) -> float | None:
-        for n in names:
-            v = self.responses.get(n)
-            if v is not None and math.isfinite(v):
-                return float(v)
+    def response(self, name: str) -> float | None:
+        v = self.responses.get(name) if name else None
+        if v is not None and math.isfinite(v):
+            return float(v)
         return None
 
 
@@ -282,16 +307,14 @@ def looked_for(spec: Spec) -> str:
     img = getattr(spec, "image", ())
     alt = f"; or the run's own figure ({', '.join(img)}, with plots = true)" if img else ""
     if isinstance(spec, CurveSpec):
-        return (f"x: {', '.join(n for n, _ in spec.x)}; y: {', '.join(n for n, _ in spec.y)}"
-                + alt)
+        return f"x: {spec.x[0]}; y: {spec.y[0]}" + alt
     if isinstance(spec, FamilySpec):
         return f"{spec.x_pattern}, {spec.y_pattern}" + alt
     if isinstance(spec, MohrCoulombSpec):
-        return f"{spec.sigma[0][0]}, {spec.tau[0][0]}"
+        return f"{spec.sigma[0]}, {spec.tau[0]}"
     if isinstance(spec, PileSpec):
         return f"curves {spec.positions}, {spec.radii}" + alt
-    return (f"time: {', '.join(n for n, _ in spec.time)}; broken: "
-            f"{', '.join(n for n, _ in spec.broken)}" + alt)
+    return f"time: {spec.time[0]}; broken: {spec.broken[0]}" + alt
 
 
 def draw(spec: Spec, runs: list[RunCurves], out_stem: Path):
@@ -332,20 +355,20 @@ def _legend(fig, ax, n_series: int) -> None:
 def _curves(spec: CurveSpec, runs: list[RunCurves]):
     have = [(r, r.pick(spec.x), r.pick(spec.y)) for r in runs]
     have = [(r, x, y) for r, x, y in have if x is not None and y is not None
-            and len(x[0]) == len(y[0]) and len(x[0]) > 0]
+            and len(x) == len(y) and len(x) > 0]
     if not have:
         return None
     with S.styled():
         fig = S.figure(7.4 if len(have) > 1 else 6.4, 4.0)
         ax = fig.add_subplot()
         marked = False
-        for c, (r, (x, _), (y, _)) in zip(S.SERIES, have, strict=False):
+        for c, (r, x, y) in zip(S.SERIES, have, strict=False):
             ax.plot(x, y, color=c, lw=1.4, label=r.label, alpha=0.9)
-            f = r.pick(spec.fit) if spec.fit else None
-            if f is not None and len(f[0]) == len(x):
+            f = r.pick(spec.fit)
+            if f is not None and len(f) == len(x):
                 sel = x >= spec.fit_x_min if spec.fit_x_min is not None else np.ones_like(
                     x, dtype=bool)
-                ax.plot(x[sel], f[0][sel], color=c, ls="--", lw=1.1)
+                ax.plot(x[sel], f[sel], color=c, ls="--", lw=1.1)
             my, mx = r.response(spec.mark_y), r.response(spec.mark_x)
             if spec.mark_vertical and mx is not None:
                 ax.axvline(mx, color=c, ls="--", lw=1.1)
@@ -407,7 +430,7 @@ def _family(spec: FamilySpec, runs: list[RunCurves]):
             else:
                 ys = y
                 ax.plot(x, y, color=c, lw=1.0, alpha=0.85, label=label)
-            peak = run.response([spec.peak_pattern.format(k=k)]) if spec.peak_pattern else None
+            peak = run.response(spec.peak_pattern.format(k=k)) if spec.peak_pattern else None
             if peak is not None and len(ys):
                 i = int(np.nanargmin(np.abs(ys - peak)))
                 ax.plot([x[i]], [peak], "o", ms=8, mfc="white", mec=c, mew=1.8, zorder=5)
@@ -433,7 +456,7 @@ def _isnum(s: str) -> bool:
 
 
 def _mohr_coulomb(spec: MohrCoulombSpec, runs: list[RunCurves]):
-    have = [r for r in runs if r.pick(spec.sigma) and r.pick(spec.tau)]
+    have = [r for r in runs if r.pick(spec.sigma) is not None and r.pick(spec.tau) is not None]
     if not have:
         return None
     from plugdem.experiments.mohr_coulomb import table3_measured
@@ -441,11 +464,11 @@ def _mohr_coulomb(spec: MohrCoulombSpec, runs: list[RunCurves]):
     with S.styled():
         fig = S.figure(8.2, 4.4)
         ax = fig.add_subplot()
-        s_max = max(float(r.pick(spec.sigma)[0].max()) for r in have)
+        s_max = max(float(r.pick(spec.sigma).max()) for r in have)
         s_max = max(s_max, 200.0) * 1.08
         grid = np.linspace(0, s_max, 50)
         for c, r in zip(S.SERIES, have, strict=False):
-            sig, tau = r.pick(spec.sigma)[0], r.pick(spec.tau)[0]
+            sig, tau = r.pick(spec.sigma), r.pick(spec.tau)
             phi, coh = r.response(spec.phi), r.response(spec.cohesion)
             text = f"{r.label}: peaks"
             ax.plot(sig, tau, "o", color=c, ms=7, label=text)
@@ -489,7 +512,7 @@ def _pile(spec: PileSpec, runs: list[RunCurves]):
         kw["flank"] = tuple(float(f) for f in run.settings["flank"])
     angle = measure_repose_angle(x, rad, **kw)
     cx, cy = angle.center_xy
-    measured = run.response([spec.response])
+    measured = run.response(spec.response)
     slab_half = max(3 * rad.mean(), 2e-3)
     flank = kw.get("flank", (0.2, 0.8))
     with S.styled():
@@ -605,9 +628,9 @@ def _bonds(spec: BondSpec, runs: list[RunCurves]):
     for r in runs:
         b = r.pick(spec.broken)
         t = r.pick(spec.time)
-        if b is None or t is None or len(b[0]) != len(t[0]) or not len(b[0]):
+        if b is None or t is None or len(b) != len(t) or not len(b):
             continue
-        have.append((r, t[0], b[0], r.pick(spec.intact)))
+        have.append((r, t, b, r.pick(spec.intact)))
     if not have:
         return None
     t_max = max(float(np.nanmax(t)) for _, t, _, _ in have)
@@ -619,9 +642,9 @@ def _bonds(spec: BondSpec, runs: list[RunCurves]):
         for c, (r, t, b, intact) in zip(S.SERIES, have, strict=False):
             tt = t * 1e3 if ms else t
             ax.step(tt, b, where="post", color=c, label=f"broken ({r.label})")
-            if intact is not None and len(intact[0]) == len(t):
+            if intact is not None and len(intact) == len(t):
                 ax2 = ax2 or ax.twinx()
-                ax2.plot(tt, intact[0], color=c, ls=":", lw=1.1)
+                ax2.plot(tt, intact, color=c, ls=":", lw=1.1)
         ax.set_xlabel("time (ms)" if ms else "time (s)")
         ax.set_ylabel("broken bonds (cumulative)")
         ax.set_ylim(bottom=0)
