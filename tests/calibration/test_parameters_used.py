@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 from typer.testing import CliRunner
 
-from plugdem.calibration import Campaign, CampaignInputError, parse_plan
+from plugdem.calibration import Campaign, CampaignInputError
 from plugdem.calibration.plan import example_plans, load_plan
 from plugdem.cli import app
 

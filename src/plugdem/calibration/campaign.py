@@ -306,9 +306,10 @@ class Campaign:
                     raise CampaignInputError(f"{where}: {exc}") from None
         unused = self._unused_parameters()
         if unused:
-            raise CampaignInputError(unused[0] if len(unused) == 1 else
-                                     f"{len(unused)} parameters no run would use:\n- "
-                                     + "\n- ".join(unused))
+            raise CampaignInputError(
+                unused[0] if len(unused) == 1 else
+                f"{len(unused)} parameters no experiment of their block uses:\n- "
+                + "\n- ".join(unused))
 
     def _unused_parameters(self) -> list[str]:
         """Factors, fixed parameters and ``also`` targets that no experiment of their
