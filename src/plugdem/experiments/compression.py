@@ -62,6 +62,7 @@ from plugdem.experiments.base import (
     wall_material,
 )
 from plugdem.experiments.yield_point import METHODS, find_yield, plot_yield
+from plugdem.geometry.mesh import rotation_matrix
 from plugdem.presets import Preset, as_preset, expand_aliases, simulation_from
 
 SUPPORTS = ("inclined", "upright")
@@ -81,12 +82,6 @@ def _positive(name: str, value, allowed: str = "> 0") -> float:
     if not (math.isfinite(v) and v > 0):
         raise ValueError(f"compression: {name} must be {allowed}, got {value!r}")
     return v
-
-
-def rotation_y(angle_rad: float) -> np.ndarray:
-    """Right-handed rotation about +y by ``angle_rad``."""
-    c, s = math.cos(angle_rad), math.sin(angle_rad)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def cell_half_angle(cell: dict) -> float:
@@ -223,7 +218,7 @@ class Compression(Experiment):
         # rotate about y so that the −x face lies on the support at ``incl``; its outward
         # normal (−cos α, 0, −sin α) turns to (sin incl, 0, −cos incl), and for
         # incl = 2α the +x face's (cos α, 0, −sin α) turns to (0, 0, 1): up
-        rot = rotation_y(alpha - 0.5 * math.pi - incl)
+        rot = rotation_matrix((0.0, 1.0, 0.0), alpha - 0.5 * math.pi - incl)
         # the −x face of the cell passes through (−b/2, 0, 0); put it through the origin
         p0 = rot @ np.array([-0.5 * cell["bottom_side"], 0.0, 0.0])
         placed = spec.transformed(rot, -p0)
