@@ -22,7 +22,7 @@ import numba
 import numpy as np
 
 import plugdem
-from plugdem.build.box import box_bed
+from plugdem.build.box import add_box_walls, box_bed
 from plugdem.build.settle import settle
 from plugdem.engine.simulation import Simulation
 from plugdem.presets import bond_specs_from, interactions_from, load_preset, materials_from
@@ -119,18 +119,7 @@ def pack_simulation(positions, radii, side_x=PACK_SIDE, side_y=PACK_SIDE, walls=
         sim.create_bonds()
     else:
         sim.add_particles(positions, radii, material="substrate")
-    if walls == "planes":
-        sim.add_plane([0, 0, 0], [0, 0, 1], material="steel", name="floor")
-        sim.add_plane([0, 0, 0], [1, 0, 0], material="steel", name="x_lo")
-        sim.add_plane([side_x, 0, 0], [-1, 0, 0], material="steel", name="x_hi")
-        sim.add_plane([0, 0, 0], [0, 1, 0], material="steel", name="y_lo")
-        sim.add_plane([0, side_y, 0], [0, -1, 0], material="steel", name="y_hi")
-    else:
-        from plugdem.geometry.primitives import box
-
-        mesh = box((0.0, 0.0, 0.0), (side_x, side_y, top), open_top=True,
-                   max_edge_length=mesh_edge)
-        sim.add_mesh(mesh, material="steel", name="box")
+    add_box_walls(sim, side_x, side_y, top, walls=walls, mesh_edge=mesh_edge)
     return sim
 
 

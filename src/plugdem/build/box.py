@@ -10,15 +10,43 @@ from __future__ import annotations
 import numpy as np
 
 from plugdem.build.insertion import box_height_for, insert_spheres
-from plugdem.build.psd import DiscretePSD
+from plugdem.build.psd import substrate_psd
 from plugdem.build.regions import BoxRegion
 from plugdem.engine.simulation import Simulation
 from plugdem.presets import as_preset, interactions_from, materials_from
 
+#: names of the four side planes of :func:`add_box_planes`: x = lo, x = hi, y = lo, y = hi
+BOX_SIDE_NAMES = ("x_lo", "x_hi", "y_lo", "y_hi")
 
-def substrate_psd(preset: dict) -> DiscretePSD:
-    p = preset["substrate_psd"]
-    return DiscretePSD(p["diameters"], p["mass_fractions"])
+
+def add_box_planes(sim: Simulation, lo_xy, hi_xy, *, material: str = "steel",
+                   floor: str | None = "floor", names=BOX_SIDE_NAMES) -> None:
+    """The walls of the box [lo_x, hi_x] × [lo_y, hi_y] (m) as analytic planes facing
+    inwards: a floor at z = 0 named ``floor`` (None: none), then the sides x = lo_x,
+    x = hi_x, y = lo_y, y = hi_y named ``names``."""
+    (x0, y0), (x1, y1) = lo_xy, hi_xy
+    if floor is not None:
+        sim.add_plane([0, 0, 0], [0, 0, 1], material=material, name=floor)
+    sides = (([x0, 0, 0], [1, 0, 0]), ([x1, 0, 0], [-1, 0, 0]),
+             ([0, y0, 0], [0, 1, 0]), ([0, y1, 0], [0, -1, 0]))
+    for name, (point, normal) in zip(names, sides, strict=True):
+        sim.add_plane(point, normal, material=material, name=name)
+
+
+def add_box_walls(sim: Simulation, side_x: float, side_y: float, top: float, *,
+                  walls: str = "planes", mesh_edge: float | None = None,
+                  material: str = "steel") -> None:
+    """The open-topped box [0, side_x] × [0, side_y] (m): five planes
+    (:func:`add_box_planes`), or with ``walls="mesh"`` one triangulated open box
+    ``box`` up to z = ``top`` with edges of at most ``mesh_edge`` (m)."""
+    if walls == "planes":
+        add_box_planes(sim, (0, 0), (side_x, side_y), material=material)
+    else:
+        from plugdem.geometry.primitives import box
+
+        mesh = box((0.0, 0.0, 0.0), (side_x, side_y, top), open_top=True,
+                   max_edge_length=mesh_edge)
+        sim.add_mesh(mesh, material=material, name="box")
 
 
 def box_bed(
@@ -58,18 +86,7 @@ def box_bed(
                      domain=((-0.005, -0.005, -0.005), (side_x + 0.005, side_y + 0.005, top)),
                      threads=threads)
     sim.add_particles(ins.positions, ins.radii, material="substrate")
-    if walls == "planes":
-        sim.add_plane([0, 0, 0], [0, 0, 1], material="steel", name="floor")
-        sim.add_plane([0, 0, 0], [1, 0, 0], material="steel", name="x_lo")
-        sim.add_plane([side_x, 0, 0], [-1, 0, 0], material="steel", name="x_hi")
-        sim.add_plane([0, 0, 0], [0, 1, 0], material="steel", name="y_lo")
-        sim.add_plane([0, side_y, 0], [0, -1, 0], material="steel", name="y_hi")
-    else:
-        from plugdem.geometry.primitives import box
-
-        mesh = box((0.0, 0.0, 0.0), (side_x, side_y, top), open_top=True,
-                   max_edge_length=mesh_edge)
-        sim.add_mesh(mesh, material="steel", name="box")
+    add_box_walls(sim, side_x, side_y, top, walls=walls, mesh_edge=mesh_edge)
     info = {"insert_height_m": float(height), "insert_solid_fraction": ins.solid_fraction_of_region,
             "realised_mass_fractions": psd.realised_mass_fractions(d).tolist()}
     return sim, info

@@ -69,10 +69,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plugdem.build.box import substrate_psd
 from plugdem.build.cache import cached
 from plugdem.build.fill import fill
-from plugdem.build.psd import DiscretePSD
+from plugdem.build.psd import substrate_psd
 from plugdem.build.regions import Difference, truncated_pyramid_region
 from plugdem.engine.integrate import rayleigh_time
 from plugdem.engine.simulation import Simulation
@@ -104,10 +103,6 @@ def root_architecture(root: dict):
     from plugdem.build.root import RootArchitecture
 
     return RootArchitecture(**{_ROOT_KEYS.get(k, k): v for k, v in root.items()})
-
-
-def _scaled_psd(psd: DiscretePSD, scale: float) -> DiscretePSD:
-    return DiscretePSD(np.asarray(psd.diameters_m) * scale, psd.target_mass_fractions)
 
 
 def plug_settings(preset: str | dict = "broccoli", quick: bool = False, quick_scale: float = 2.5,
@@ -245,7 +240,7 @@ def build_plug(settings: dict, seed: int = 0, progress: bool | None = None,
     cell = pre["cell"]
     top, bottom, depth = cell["top_side"], cell["bottom_side"], cell["depth"]
     rng = np.random.default_rng(seed)
-    psd = _scaled_psd(substrate_psd(pre), scale)
+    psd = substrate_psd(pre, scale)
 
     # root, crown at the cell top, on the axis
     arch = _quick_architecture(root_architecture(pre["root"]), scale)

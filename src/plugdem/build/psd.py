@@ -51,6 +51,7 @@ __all__ = [
     "SieveTablePSD",
     "LogNormalPSD",
     "RosinRammlerPSD",
+    "substrate_psd",
     "sphere_volume_m3",
     "validate_mass_fractions",
     "as_generator",
@@ -425,6 +426,14 @@ class DiscretePSD(SizeDistribution):
             f"{_fmt_mm(d)} mm: {100 * w:.2f} %" for d, w in zip(self._d, self._w, strict=True)
         )
         return f"DiscretePSD({parts})"
+
+
+def substrate_psd(preset, scale: float = 1.0) -> DiscretePSD:
+    """The preset's ``[substrate_psd]`` (diameters in m, mass fractions) as a
+    :class:`DiscretePSD`, every diameter multiplied by ``scale`` (a test's coarse-graining
+    factor: 2.0 doubles the spheres, the mass fractions unchanged)."""
+    p = preset["substrate_psd"]
+    return DiscretePSD(np.asarray(p["diameters"], float) * scale, p["mass_fractions"])
 
 
 class _ContinuousPSD(SizeDistribution):

@@ -62,6 +62,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from plugdem.build.cache import cached
 from plugdem.build.fill import fill
+from plugdem.build.psd import substrate_psd
 from plugdem.build.regions import CylinderRegion
 from plugdem.engine.integrate import rayleigh_time
 from plugdem.engine.motion import Servo, Translate, trapezoid
@@ -76,7 +77,6 @@ from plugdem.experiments.base import (
 )
 from plugdem.experiments.mohr_coulomb import fit_mohr_coulomb, table3_measured
 from plugdem.experiments.slide import (
-    _scaled_psd,
     apply_run_parameters,
     bond_by_contact_radius,
     run_preset,
@@ -363,7 +363,7 @@ class DirectShear(Experiment):
         prep = copy.deepcopy(base)
         prep["materials"] = pre["materials"]
         prep["substrate_psd"] = pre["substrate_psd"]
-        psd = _scaled_psd(prep, c.particle_scale)
+        psd = substrate_psd(prep, c.particle_scale)
         domain = self._domain(psd.d_max_m)
         sim = simulation_from(prep, domain=domain, threads=self._threads)
         box = self._walls(sim, psd.d_max_m)

@@ -61,9 +61,10 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.spatial import cKDTree
 
+from plugdem.build.box import add_box_planes
 from plugdem.build.cache import cached
 from plugdem.build.fill import fill
-from plugdem.build.psd import DiscretePSD
+from plugdem.build.psd import substrate_psd
 from plugdem.build.regions import BoxRegion
 from plugdem.engine.motion import Rotate
 from plugdem.engine.simulation import Simulation
@@ -121,11 +122,6 @@ class SlideSettings(BaseModel):
     solid_fraction_guess: float = Field(default=0.6, gt=0.2, lt=0.74,
                                         description="settled solid fraction used to size "
                                                     "the fill")
-
-
-def _scaled_psd(preset: dict, scale: float) -> DiscretePSD:
-    p = preset["substrate_psd"]
-    return DiscretePSD(np.asarray(p["diameters"], float) * scale, p["mass_fractions"])
 
 
 def run_preset(preset: str | dict, params: dict[str, float]) -> tuple[dict, dict]:
@@ -312,17 +308,14 @@ class Slide(Experiment):
         prep = copy.deepcopy(base)
         prep["materials"] = pre["materials"]
         prep["substrate_psd"] = pre["substrate_psd"]
-        psd = _scaled_psd(prep, c.particle_scale)
+        psd = substrate_psd(prep, c.particle_scale)
         lo, hi = self._domain(g, psd.d_max_m)
         sim = simulation_from(prep, domain=(lo, hi), on_escape="remove", threads=self._threads)
         sim.add_rectangle([0.5 * g["plate_len"], 0.0, 0.0], [0, 0, 1], g["plate_len"],
                           g["plate_w"], material=STEEL, u_direction=[1, 0, 0], name="plate")
         x0, x1, y1 = g["x0"], g["x0"] + g["L"], 0.5 * g["W"]
-        for name, point, normal in (("frame_x0", [x0, 0, 0], [1, 0, 0]),
-                                    ("frame_x1", [x1, 0, 0], [-1, 0, 0]),
-                                    ("frame_y0", [0, -y1, 0], [0, 1, 0]),
-                                    ("frame_y1", [0, y1, 0], [0, -1, 0])):
-            sim.add_plane(point, normal, material=STEEL, name=name)
+        add_box_planes(sim, (x0, -y1), (x1, y1), material=STEEL, floor=None,
+                       names=("frame_x0", "frame_x1", "frame_y0", "frame_y1"))
         solid = g["L"] * g["W"] * g["H"] * c.solid_fraction_guess * 1.1  # 10 % struck off
         h_ins = solid / (0.28 * g["L"] * g["W"])
         region = BoxRegion((x0, -y1, 0.0), (x1, y1, h_ins))
