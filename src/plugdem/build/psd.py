@@ -33,15 +33,15 @@ The same ``numpy.random.Generator`` state gives the same diameters, bit for bit.
 
 from __future__ import annotations
 
-import csv
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from functools import cached_property
-from importlib import resources
 
 import numpy as np
 from scipy import special
+
+from plugdem.paper import table_rows
 
 __all__ = [
     "FRACTION_SUM_TOLERANCE",
@@ -300,12 +300,12 @@ class DiscretePSD(SizeDistribution):
     def from_table4(cls) -> DiscretePSD:
         """The study's simulated substrate (Table 4): 1, 2, 3 mm at 60.66, 24.86, 14.48 %.
 
-        Read from ``plugdem/data/psd/table04_substrate_psd_simulated.csv``; the 1 mm
+        Read from ``plugdem/data/paper/table04_substrate_psd_simulated.csv``; the 1 mm
         class is the sum of the two finest sieve classes (33.66 % + 27.00 %).
         """
         sums: dict[float, float] = {}
         adjusted: dict[float, float] = {}
-        for row in _read_psd_csv("table04_substrate_psd_simulated.csv"):
+        for row in table_rows("table04"):
             d_mm = float(row["simulated_diameter_mm"])
             sums[d_mm] = sums.get(d_mm, 0.0) + float(row["mass_fraction_percent"])
             adjusted[d_mm] = float(row["adjusted_mass_fraction_percent"])
@@ -539,12 +539,6 @@ class _ContinuousPSD(SizeDistribution):
         return self.sample(self.count_for_volume(target_solid_volume_m3), rng)
 
 
-def _read_psd_csv(name: str) -> list[dict[str, str]]:
-    path = resources.files("plugdem").joinpath("data").joinpath("psd").joinpath(name)
-    with path.open("r", encoding="utf-8", newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def _parse_class_mm(label: str) -> tuple[float, float]:
     """'<0.5' -> (0, 0.5), '0.5-1.25' -> (0.5, 1.25), '>2.5' -> (2.5, inf), in mm."""
     s = label.strip()
@@ -642,12 +636,12 @@ class SieveTablePSD(_ContinuousPSD):
     ) -> SieveTablePSD:
         """The study's measured sieve table (Table 1), as printed (27.00 % above 2.5 mm).
 
-        ``plugdem/data/psd/table01_substrate_psd_measured.csv`` has classes <0.5,
+        ``plugdem/data/paper/table01_substrate_psd_measured.csv`` has classes <0.5,
         0.5–1.25, 1.25–2.5 and >2.5 mm, so a smallest and a largest diameter are needed.
         """
         rows = [
             (*_parse_class_mm(r["size_class_mm"]), float(r["mass_fraction_percent"]) / 100.0)
-            for r in _read_psd_csv("table01_substrate_psd_measured.csv")
+            for r in table_rows("table01")
         ]
         rows.sort()
         for (_, hi, _), (lo, _, _) in zip(rows[:-1], rows[1:], strict=True):

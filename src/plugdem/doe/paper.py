@@ -7,34 +7,13 @@ documented fix (run 20 of Table 12 to (1, −1, −1)) and says so in ``frame.at
 
 from __future__ import annotations
 
-from pathlib import Path
+from plugdem.paper import PAPER_DIR, REPOSE_TARGET_DEG, TABLES, table_path
 
-PAPER_DIR = Path(__file__).resolve().parents[1] / "data" / "paper"
-
-TABLES = {
-    "table01": "table01_substrate_psd_measured.csv",
-    "table02": "table02_repose_and_sliding_measured.csv",
-    "table03": "table03_direct_shear_measured.csv",
-    "table04": "table04_substrate_psd_simulated.csv",
-    "table09": "table09_root_plackett_burman_effects.csv",
-    "table10": "table10_root_steepest_ascent.csv",
-    "table12": "table12_repose_ccd.csv",
-    "table14": "table14_repose_anova.csv",
-    "table16": "table16_composite_steepest_ascent.csv",
-}
+__all__ = ["PAPER_DIR", "REPOSE_FACTORS", "REPOSE_RESPONSE", "REPOSE_TARGET_DEG", "TABLES",
+           "repose_ccd", "table", "table_path"]
 
 REPOSE_FACTORS = ["X1_restitution", "X2_static_friction", "X3_rolling_friction"]
 REPOSE_RESPONSE = "angle_of_repose_deg"
-REPOSE_TARGET_DEG = 45.19
-
-
-def table_path(name: str) -> Path:
-    """Path of a shipped table by short name (``"table12"``) or file name."""
-    file = TABLES.get(name, name if name.endswith(".csv") else f"{name}.csv")
-    path = PAPER_DIR / file
-    if not path.is_file():
-        raise FileNotFoundError(f"no shipped paper table {name!r} (looked for {path})")
-    return path
 
 
 def table(name: str):

@@ -82,10 +82,10 @@ from plugdem.experiments.slide import (
     run_preset,
 )
 from plugdem.materials import effective_youngs_modulus
+from plugdem.paper import STUDY_NORMAL_STRESSES_KPA
 from plugdem.presets import contact_radius_scale, interactions_from, simulation_from
 
 SUBSTRATE, STEEL = "substrate", "steel"
-STUDY_NORMAL_STRESSES_KPA = (50.0, 100.0, 150.0, 200.0)
 
 #: ``quick``: a smaller box of coarser particles sheared faster (tests, demos);
 #: ``standard``: the study's apparatus and rate

@@ -18,12 +18,12 @@ line's intercept on the σ axis,
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import asdict, dataclass
-from importlib import resources
 
 import numpy as np
+
+from plugdem.paper import table_rows
 
 
 @dataclass(frozen=True)
@@ -87,9 +87,7 @@ def bond_strengths_from_mohr_coulomb(phi_deg: float, c_pa: float) -> tuple[float
 
 def table3_measured() -> tuple[np.ndarray, np.ndarray]:
     """The study's direct-shear results (Table 3): normal stress and shear strength, Pa."""
-    ref = resources.files("plugdem") / "data" / "paper" / "table03_direct_shear_measured.csv"
-    with ref.open() as fh:
-        rows = list(csv.DictReader(fh))
+    rows = table_rows("table03")
     sigma = np.array([float(r["normal_stress_kPa"]) for r in rows]) * 1e3
     tau = np.array([float(r["shear_strength_kPa"]) for r in rows]) * 1e3
     return sigma, tau

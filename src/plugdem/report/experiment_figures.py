@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from plugdem.paper import STUDY_COHESION_KPA, STUDY_PHI_DEG
 from plugdem.report import style as S
 
 CurveRef = tuple[str, float]  # (declared curve name, multiply by to get the plotted unit)
@@ -130,7 +131,6 @@ class ArtefactImage:
 
 Spec = CurveSpec | FamilySpec | MohrCoulombSpec | PileSpec | BondSpec
 
-STUDY_PHI_DEG, STUDY_COHESION_KPA = 23.89, 11.59  # shared/spec/PAPER.md §1
 
 _DISP = ("displacement_mm", 1.0)
 _FORCE = ("force_n", 1.0)

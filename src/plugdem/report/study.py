@@ -17,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from plugdem.paper import STUDY_FIGURES
+
 
 @dataclass(frozen=True)
 class StudyQuantity:
@@ -33,25 +35,32 @@ class StudyQuantity:
     note: str = ""
 
 
+def _fig(key: str) -> tuple[float, float | None, float | None]:
+    f = STUDY_FIGURES[key]
+    return f.target, f.simulated, f.error_percent
+
+
+# the study's numbers are plugdem.paper's; here: what each is called and matched by
 STUDY = (
-    StudyQuantity("root_shear", "single-root shear force", "N", 2.84, 2.82, 0.70,
+    StudyQuantity("root_shear", "single-root shear force", "N", *_fig("root_shear"),
                   ("root_shear_force_n", "root_shear_force_N", "root_peak_force_n"),
                   ("peak_force_n", "peak_shear_force_n", "shear_force_n", "max_force_n"),
                   ("root_shear",), note="§3.1: PB → ascent → BBD → optimum"),
-    StudyQuantity("repose", "angle of repose", "deg", 45.19, 44.08, 2.46,
+    StudyQuantity("repose", "angle of repose", "deg", *_fig("repose"),
                   ("angle_of_repose_deg", "repose_angle_deg"), note="§3.2: CCD"),
-    StudyQuantity("sliding", "substrate–steel sliding angle", "deg", 24.35, 23.79, 2.30,
+    StudyQuantity("sliding", "substrate–steel sliding angle", "deg", *_fig("sliding"),
                   ("sliding_angle_deg",), note="§3.3: CCD"),
-    StudyQuantity("phi", "internal friction angle φ", "deg", 23.89, 23.26, 2.64,
+    StudyQuantity("phi", "internal friction angle φ", "deg", *_fig("phi"),
                   ("friction_angle_deg", "internal_friction_angle_deg"),
                   note="§3.4: hand iteration of bond stiffness"),
-    StudyQuantity("cohesion", "cohesion c", "kPa", 11.59, None, None,
+    StudyQuantity("cohesion", "cohesion c", "kPa", *_fig("cohesion"),
                   ("cohesion_kpa",), note="§3.4: not reported by the study"),
-    StudyQuantity("yield", "composite yield force", "N", 4.27, 4.34, 1.64,
+    StudyQuantity("yield", "composite yield force", "N", *_fig("yield"),
                   ("yield_force_n", "yield_force_N", "yield_limit_n"),
                   note="§3.5: steepest ascent, best run 7"),
-    StudyQuantity("validation", "composite yield force, validation run", "N", 4.27, 4.45,
-                  4.22, ("yield_force_n", "yield_force_N", "yield_limit_n"), check=True,
+    StudyQuantity("validation", "composite yield force, validation run", "N",
+                  *_fig("validation"), ("yield_force_n", "yield_force_N", "yield_limit_n"),
+                  check=True,
                   note="§3.5: a later validation run"),
 )
 
