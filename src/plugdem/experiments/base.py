@@ -21,6 +21,7 @@ import re
 import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from numbers import Integral
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -77,6 +78,57 @@ def wall_material(name: str) -> tuple[str, ...]:
     mass, so the density does nothing)."""
     return tuple(f"materials.{name}.{f}" for f in ("poisson", "shear_modulus",
                                                     "youngs_modulus"))
+
+
+# ---- checking an experiment's own settings (one message style for all) ---------------
+def _interval(lo: float, hi: float, lo_open: bool, hi_open: bool) -> str:
+    if hi == math.inf:
+        return f"{'>' if lo_open else '≥'} {lo:g}"
+    return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+
+
+def setting_number(experiment: str, name: str, value, lo: float = 0.0, hi: float = math.inf,
+                   *, lo_open: bool = True, hi_open: bool = False, unit: str = "") -> float:
+    """``value`` as a finite float inside the interval from ``lo`` to ``hi`` (open or
+    closed at each end), or a ValueError naming the experiment, the setting, the allowed
+    interval (with ``unit``, e.g. ``" m"``) and the value given."""
+    allowed = _interval(lo, hi, lo_open, hi_open) + unit
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{experiment}: {name} must be a number {allowed}, "
+                         f"got {value!r}") from None
+    inside = (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
+    if not (math.isfinite(v) and inside):
+        raise ValueError(f"{experiment}: {name} must be {allowed}, got {value!r}")
+    return v
+
+
+def setting_threads(experiment: str, threads) -> int | None:
+    """numba threads for a run: None (the engine's choice) or a positive integer; not a
+    setting of the test (results do not depend on it)."""
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, Integral)
+                                or threads < 1):
+        raise ValueError(f"{experiment}: threads must be a positive integer or None, "
+                         f"got {threads!r}")
+    return None if threads is None else int(threads)
+
+
+def setting_plug_options(experiment: str, plug_options: Mapping | None) -> dict:
+    """Extra settings of the composite an experiment builds
+    (:func:`plugdem.build.composite.plug_settings`), less those the experiment owns."""
+    out = dict(plug_options or {})
+    if "quick" in out or "remove_cell" in out:
+        raise ValueError(f"{experiment}: plug_options may not set 'quick' or 'remove_cell' "
+                         "(use the experiment's quick flag)")
+    return out
+
+
+def check_output_dir(experiment: str, vtk: bool, plots: bool, out_dir) -> None:
+    """VTK series and plots are files: they need a folder."""
+    if (vtk or plots) and not out_dir:
+        raise ValueError(f"{experiment}: vtk=True and plots=True write files: give out_dir "
+                         "as well")
 
 
 class UndeclaredOutputError(TypeError):

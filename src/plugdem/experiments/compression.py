@@ -59,6 +59,9 @@ from plugdem.experiments.base import (
     Response,
     Result,
     register,
+    setting_number,
+    setting_plug_options,
+    setting_threads,
     wall_material,
 )
 from plugdem.experiments.yield_point import METHODS, find_yield, plot_yield
@@ -72,16 +75,6 @@ SUPPORTS = ("inclined", "upright")
 #: particles), a slower platen and 8 mm (see the module docstring for the costs)
 QUICK = dict(platen_speed_m_s=0.1, max_displacement_m=6e-3, relax_time_s=0.01)
 STANDARD = dict(platen_speed_m_s=0.01, max_displacement_m=8e-3, relax_time_s=0.05)
-
-
-def _positive(name: str, value, allowed: str = "> 0") -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"compression: {name} must be a number {allowed}, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"compression: {name} must be {allowed}, got {value!r}")
-    return v
 
 
 def cell_half_angle(cell: dict) -> float:
@@ -150,7 +143,7 @@ class Compression(Experiment):
         for name, val in (("platen_speed_m_s", platen_speed_m_s),
                           ("max_displacement_m", max_displacement_m),
                           ("relax_time_s", relax_time_s)):
-            base[name] = base[name] if val is None else _positive(name, val)
+            base[name] = base[name] if val is None else setting_number("compression", name, val)
         if base["max_displacement_m"] > 0.03:
             raise ValueError(f"compression: max_displacement_m must be ≤ 0.03 m (the plug is "
                              f"18–32 mm thick), got {base['max_displacement_m']!r}")
@@ -160,48 +153,35 @@ class Compression(Experiment):
         self.platen_speed_m_s = base["platen_speed_m_s"]
         self.max_displacement_m = base["max_displacement_m"]
         self.relax_time_s = base["relax_time_s"]
-        self.initial_gap_m = _positive("initial_gap_m", initial_gap_m)
+        self.initial_gap_m = setting_number("compression", "initial_gap_m", initial_gap_m)
         if platform_inclination_deg is not None:
             if support != "inclined":
                 raise ValueError("compression: platform_inclination_deg applies to "
                                  "support='inclined' only")
-            v = float(platform_inclination_deg)
-            if not 0.0 <= v < 45.0:
-                raise ValueError(f"compression: platform_inclination_deg must be in [0, 45), "
-                                 f"got {platform_inclination_deg!r}")
+            setting_number("compression", "platform_inclination_deg", platform_inclination_deg,
+                           0.0, 45.0, lo_open=False, hi_open=True)
         self.platform_inclination_deg = (None if platform_inclination_deg is None
                                          else float(platform_inclination_deg))
-        self.sample_every_m = _positive("sample_every_m", sample_every_m)
-        for name, val in (("relax_damping", relax_damping), ("local_damping", local_damping)):
-            if not 0.0 <= float(val) < 1.0:
-                raise ValueError(f"compression: {name} must be in [0, 1), got {val!r}")
-        self.relax_damping = float(relax_damping)
-        self.local_damping = float(local_damping)
+        self.sample_every_m = setting_number("compression", "sample_every_m", sample_every_m)
+        self.relax_damping, self.local_damping = (
+            setting_number("compression", name, val, 0.0, 1.0, lo_open=False, hi_open=True)
+            for name, val in (("relax_damping", relax_damping),
+                              ("local_damping", local_damping)))
         if yield_method not in METHODS:
             raise ValueError(f"compression: yield_method must be one of {list(METHODS)}, "
                              f"got {yield_method!r}")
         if not (isinstance(fit_degree, int) and 2 <= fit_degree <= 12):
             raise ValueError(f"compression: fit_degree must be an integer in 2..12, "
                              f"got {fit_degree!r}")
-        if not 0.0 < float(slope_fraction) < 1.0:
-            raise ValueError(f"compression: slope_fraction must be in (0, 1), got "
-                             f"{slope_fraction!r}")
-        if not 0.0 < float(linear_fraction) <= 1.0:
-            raise ValueError(f"compression: linear_fraction must be in (0, 1], got "
-                             f"{linear_fraction!r}")
+        slope = setting_number("compression", "slope_fraction", slope_fraction, 0.0, 1.0,
+                               hi_open=True)
+        linear = setting_number("compression", "linear_fraction", linear_fraction, 0.0, 1.0)
         self.fit_degree = int(fit_degree)
         self.yield_method = yield_method
-        self.slope_fraction = float(slope_fraction)
-        self.linear_fraction = float(linear_fraction)
-        self.plug_options = dict(plug_options or {})
-        if "quick" in self.plug_options or "remove_cell" in self.plug_options:
-            raise ValueError("compression: plug_options may not set 'quick' or 'remove_cell' "
-                             "(use the experiment's quick flag)")
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
-                                    or threads < 1):
-            raise ValueError(f"compression: threads must be a positive integer or None, "
-                             f"got {threads!r}")
-        self._threads = threads
+        self.slope_fraction = slope
+        self.linear_fraction = linear
+        self.plug_options = setting_plug_options("compression", plug_options)
+        self._threads = setting_threads("compression", threads)
 
     # ------------------------------------------------------------------ set-up
     def _preset(self) -> Preset:

@@ -72,7 +72,9 @@ from plugdem.experiments.base import (
     Experiment,
     Response,
     Result,
+    check_output_dir,
     register,
+    setting_threads,
     wall_material,
 )
 from plugdem.experiments.mohr_coulomb import fit_mohr_coulomb, table3_measured
@@ -284,11 +286,8 @@ class DirectShear(Experiment):
                           **{f"peak_shear_stress_kpa_{_key(s)}": "kPa"
                              for s in cfg.normal_stresses_kpa}}
         self._use_cache = bool(use_cache)
-        if threads is not None and (isinstance(threads, bool) or int(threads) < 1):
-            raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
-        self._threads = threads
-        if (self.vtk or self.plots) and not self.out_dir:
-            raise ValueError("vtk=True and plots=True write files: give out_dir as well")
+        self._threads = setting_threads("direct_shear", threads)
+        check_output_dir("direct_shear", self.vtk, self.plots, self.out_dir)
 
     # ---------------------------------------------------------------- specimen
     def _geometry(self) -> dict[str, float]:

@@ -45,6 +45,9 @@ from plugdem.experiments.base import (
     Response,
     Result,
     register,
+    setting_number,
+    setting_plug_options,
+    setting_threads,
     wall_material,
 )
 from plugdem.presets import as_preset, simulation_from
@@ -108,41 +111,24 @@ class Drop(Experiment):
                  intact_min_root_fraction: float = 0.95, plug_options: dict | None = None,
                  threads: int | None = None, **kw):
         super().__init__(**kw)
-        h = _num("drop_height_m", drop_height_m)
-        if not 0.0 < h <= 5.0:
-            raise ValueError(f"drop: drop_height_m must be in (0, 5] m, got {drop_height_m!r}")
-        self.drop_height_m = h
+        self.drop_height_m = setting_number("drop", "drop_height_m", drop_height_m, 0.0, 5.0,
+                                            unit=" m")
         if orientation not in ORIENTATIONS:
             raise ValueError(f"drop: orientation must be one of {list(ORIENTATIONS)}, "
                              f"got {orientation!r}")
         self.orientation = orientation
-        gap = _num("start_gap_m", start_gap_m)
-        if not 0.0 <= gap <= 0.01:
-            raise ValueError(f"drop: start_gap_m must be in [0, 0.01] m, got {start_gap_m!r}")
-        self.start_gap_m = gap
-        d = (QUICK if self.quick else STANDARD)["duration_s"] if duration_s is None else \
-            _num("duration_s", duration_s)
-        if not 0.0 < d <= 2.0:
-            raise ValueError(f"drop: duration_s must be in (0, 2] s, got {duration_s!r}")
-        self.duration_s = d
-        ml = _num("intact_max_mass_loss_percent", intact_max_mass_loss_percent)
-        if not 0.0 < ml <= 100.0:
-            raise ValueError("drop: intact_max_mass_loss_percent must be in (0, 100], got "
-                             f"{intact_max_mass_loss_percent!r}")
-        self.intact_max_mass_loss_percent = ml
-        rf = _num("intact_min_root_fraction", intact_min_root_fraction)
-        if not 0.0 < rf <= 1.0:
-            raise ValueError("drop: intact_min_root_fraction must be in (0, 1], got "
-                             f"{intact_min_root_fraction!r}")
-        self.intact_min_root_fraction = rf
-        self.plug_options = dict(plug_options or {})
-        if "quick" in self.plug_options or "remove_cell" in self.plug_options:
-            raise ValueError("drop: plug_options may not set 'quick' or 'remove_cell' "
-                             "(use the experiment's quick flag)")
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
-                                    or threads < 1):
-            raise ValueError(f"drop: threads must be a positive integer or None, got {threads!r}")
-        self._threads = threads  # not a setting: results do not depend on it
+        self.start_gap_m = setting_number("drop", "start_gap_m", start_gap_m, 0.0, 0.01,
+                                          lo_open=False, unit=" m")
+        self.duration_s = setting_number(
+            "drop", "duration_s",
+            (QUICK if self.quick else STANDARD)["duration_s"] if duration_s is None
+            else duration_s, 0.0, 2.0, unit=" s")
+        self.intact_max_mass_loss_percent = setting_number(
+            "drop", "intact_max_mass_loss_percent", intact_max_mass_loss_percent, 0.0, 100.0)
+        self.intact_min_root_fraction = setting_number(
+            "drop", "intact_min_root_fraction", intact_min_root_fraction, 0.0, 1.0)
+        self.plug_options = setting_plug_options("drop", plug_options)
+        self._threads = setting_threads("drop", threads)
 
     @property
     def impact_speed_m_s(self) -> float:
@@ -260,16 +246,6 @@ class Drop(Experiment):
             curves=curves, info=info)
         res.files.update(files)
         return res
-
-
-def _num(name, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"drop: {name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"drop: {name} must be finite, got {value!r}")
-    return v
 
 
 def _pair_names(mats: np.ndarray, idx: np.ndarray) -> list[str]:

@@ -48,6 +48,7 @@ critical stresses.
 from __future__ import annotations
 
 import math
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +61,8 @@ from plugdem.experiments.base import (
     Response,
     Result,
     register,
+    setting_number,
+    setting_threads,
     wall_material,
 )
 from plugdem.presets import (
@@ -143,16 +146,7 @@ def _time_step(pre: dict, spec, r: np.ndarray, pairs: np.ndarray) -> float:
     return min(0.2 * rayleigh_time(float(r.min()), mat.density, mat.G, mat.poisson), guide)
 
 
-def _num(name, value, lo=0.0, hi=math.inf, lo_open=True) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"root_shear: {name} must be a number, got {value!r}") from None
-    ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi
-    if not ok:
-        left = "(" if lo_open else "["
-        raise ValueError(f"root_shear: {name} must be in {left}{lo:g}, {hi:g}], got {value!r}")
-    return v
+_num = partial(setting_number, "root_shear")  # (name, value, lo, hi, lo_open=...)
 
 
 @register("root_shear")
@@ -213,11 +207,7 @@ class RootShear(Experiment):
         self.max_displacement_m = (2.0 * self.diameter_m if max_displacement_m is None else
                                    _num("max_displacement_m", max_displacement_m, 0.0, 0.05))
         self.sample_every_m = _num("sample_every_m", sample_every_m, 0.0, 1e-3)
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
-                                    or threads < 1):
-            raise ValueError(f"root_shear: threads must be a positive integer or None, "
-                             f"got {threads!r}")
-        self._threads = threads  # not a setting: results do not depend on it
+        self._threads = setting_threads("root_shear", threads)
         if self.length_m < self.blade_width_m + 2 * self.clearance_m + 2 * self.diameter_m:
             raise ValueError(
                 f"root_shear: length_m = {self.length_m} m is too short for the blade "

@@ -73,7 +73,9 @@ from plugdem.experiments.base import (
     Experiment,
     Response,
     Result,
+    check_output_dir,
     register,
+    setting_threads,
     wall_material,
 )
 from plugdem.presets import (
@@ -264,11 +266,8 @@ class Slide(Experiment):
             setattr(self, k, v)
         self._cfg = cfg
         self._use_cache = bool(use_cache)
-        if threads is not None and (isinstance(threads, bool) or int(threads) < 1):
-            raise ValueError(f"threads must be a positive integer or None, got {threads!r}")
-        self._threads = threads
-        if (self.vtk or self.plots) and not self.out_dir:
-            raise ValueError("vtk=True and plots=True write files: give out_dir as well")
+        self._threads = setting_threads("slide", threads)
+        check_output_dir("slide", self.vtk, self.plots, self.out_dir)
 
     # ---------------------------------------------------------------- geometry
     def _geometry(self) -> dict[str, float]:

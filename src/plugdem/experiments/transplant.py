@@ -83,6 +83,8 @@ from plugdem.experiments.base import (
     Response,
     Result,
     register,
+    setting_plug_options,
+    setting_threads,
     wall_material,
 )
 from plugdem.experiments.transplant_rig import (
@@ -424,15 +426,8 @@ class Transplant(Experiment):
         self._settings = self._resolve(pre, {})
         for k, v in self._settings.model_dump().items():
             setattr(self, k, v)
-        self.plug_options = dict(plug_options or {})
-        if "quick" in self.plug_options or "remove_cell" in self.plug_options:
-            raise ValueError("transplant: plug_options may not set 'quick' or 'remove_cell' "
-                             "(use the experiment's quick flag)")
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
-                                    or threads < 1):
-            raise ValueError(f"transplant: threads must be a positive integer or None, "
-                             f"got {threads!r}")
-        self._threads = threads
+        self.plug_options = setting_plug_options("transplant", plug_options)
+        self._threads = setting_threads("transplant", threads)
         check_gripper(self._settings, pre["cell"])
 
     # ------------------------------------------------------------------ set-up
