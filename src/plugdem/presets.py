@@ -240,11 +240,6 @@ ALIASES: dict[str, Alias] = {a.name: a for a in (
 )}
 
 
-def alias_paths(source: str | None = None) -> dict[str, list[str]]:
-    """``{alias: [paths]}`` of :data:`ALIASES` (those of one ``source`` table: "Table 9")."""
-    return {a.name: a.paths for a in ALIASES.values() if source is None or source in a.source}
-
-
 def expand_aliases(params: Mapping[str, object], ties: Mapping[str, Alias] | None = None,
                    declared: bool = True) -> dict[str, object]:
     """``params`` with every alias replaced by the paths it sets (× their multipliers).
@@ -964,26 +959,9 @@ def check_param(preset: Mapping, path: str, value: object) -> float:
     return check_value(resolve_param(preset, path), value)
 
 
-def parameter_problems(preset: Mapping, params: Mapping[str, object]) -> list[ParameterError]:
-    """Every path or value of ``params`` that is refused (none: an empty list)."""
-    pre = as_preset(preset)
-    out = []
-    for path, value in params.items():
-        try:
-            check_value(pre.parameter(path), value)
-        except ParameterError as exc:
-            out.append(exc)
-    return out
-
-
 def parameters(preset: Mapping) -> list[Parameter]:
     """:meth:`Preset.parameters` of ``preset`` (a Preset or its dict)."""
     return as_preset(preset).parameters()
-
-
-def parameter_names(preset: Mapping) -> list[str]:
-    """Every parameter path of a preset, e.g. ``interactions.substrate-substrate.restitution``."""
-    return [p.path for p in parameters(preset)]
 
 
 def apply_params(preset: Mapping, params: Mapping[str, object],

@@ -12,8 +12,6 @@ import numpy as np
 from plugdem.doe.errors import DoeInputError
 from plugdem.doe.factors import Factor, coded_factors, default_names, to_actual
 
-POINT_TYPES = ("factorial", "axial", "centre", "edge", "base", "path", "point")
-
 
 def as_factors(factors: int | Sequence[str] | Sequence[Factor]) -> list[Factor]:
     """Normalise a factor argument: a count (names A, B, …), names, or Factor objects."""

@@ -35,7 +35,6 @@ import json
 import math
 import re
 import shutil
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -704,8 +703,3 @@ def curve_names(runs: list[RunCurves]) -> list[str]:
 def describe_missing(spec: Spec) -> str:
     return f"{getattr(spec, 'name', 'figure')}: not drawn, no run has its curves " \
            f"({looked_for(spec)})"
-
-
-def as_mapping(spec: Spec) -> Mapping[str, Any]:  # for --json / docs
-    return {"kind": type(spec).__name__, "name": getattr(spec, "name", ""),
-            "looks_for": looked_for(spec)}
