@@ -202,3 +202,33 @@ def test_a_funnel_outlet_too_narrow_for_the_spheres_is_refused_before_any_run():
     Repose(quick=True, method="funnel", funnel_outlet_diameter=0.024)
     with pytest.raises(ValueError, match="max_sector_sd_deg"):
         Repose(quick=True, max_sector_sd_deg=0.0)
+
+
+def test_the_fill_settles_without_cohesion_and_the_run_applies_it(monkeypatch):
+    """A preset with a cohesive substrate fills the same funnel (same cache key, no
+    cohesion in the preparation's interactions); the cohesion acts from the gate's
+    removal on."""
+    import copy
+
+    import plugdem.experiments.repose as rp
+    from plugdem.presets import load_preset
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_cached(builder, settings, seed, build, use_cache=True):
+        seen.append(copy.deepcopy(settings))
+        raise Stop
+
+    monkeypatch.setattr(rp, "cached", fake_cached)
+    plain = load_preset("broccoli")
+    sticky = copy.deepcopy(plain)
+    sticky["interactions"]["substrate-substrate"]["surface_energy"] = 0.01
+    for pre in (plain, sticky):
+        with pytest.raises(Stop):
+            rp.Repose(quick=True, preset=pre).run({})
+    assert seen[0] == seen[1]
+    assert "surface_energy" not in seen[1]["prep_interactions"]["substrate-substrate"]
+    assert sticky["interactions"]["substrate-substrate"]["surface_energy"] == 0.01

@@ -87,6 +87,8 @@ _FUNNEL_MARGIN_M = 1e-3
 #: a sector whose surface rises outwards by more than this is a crater, not a flank
 #: (a flat spread measures 0 ± a few degrees)
 _NEGATIVE_SECTOR_DEG = 5.0
+#: interaction fields of the cohesion laws, left out while the funnel or tube is filled
+_COHESION_KEYS = ("surface_energy", "cohesion_energy_density")
 
 
 class ReposeMeasurementError(RuntimeError):
@@ -200,10 +202,15 @@ class Repose(Experiment):
         preset's) and settled with the *preset's* interactions, so that a density or
         modulus under test acts while the calibrated interactions are set at the
         outlet's opening."""
-        pre = load_preset(self.preset) if isinstance(self.preset, str) else self.preset
+        pre = copy.deepcopy(load_preset(self.preset) if isinstance(self.preset, str)
+                            else self.preset)
         if run_preset is not None:
-            pre = copy.deepcopy(pre)
             pre["materials"] = run_preset["materials"]
+        # the fill settles without cohesion (a cohesive fill arches in the collar and the
+        # funnel); the run's interactions, cohesion included, act from the outlet's opening
+        for inter in pre["interactions"].values():
+            for key in _COHESION_KEYS:
+                inter.pop(key, None)
         settings = {"recipe": RECIPE_VERSION, "method": self.method, "geometry": self.geometry,
                     "materials": pre["materials"], "psd": pre["substrate_psd"],
                     "prep_interactions": pre["interactions"]}
