@@ -10,6 +10,12 @@ of radius --radius standing on a steel floor; the tube (a fix mesh/surface from 
 generated here) is then lifted with fix move/mesh linear at --lift-speed until its lower
 edge is 3 mm + --lift-clear above the highest particle centre, removed, and the pile runs until
 v_t = sqrt(2 KE_trans / M) < --vrms-stop (translational only; see the deck).
+``--cohesion-energy-density K`` (J/m³) adds LIGGGHTS's ``cohesion sjkr`` to the
+substrate–substrate pairs (pair style ``gran model hertz tangential history cohesion sjkr
+rolling_friction cdt``, ``cohesionEnergyDensity`` K for types 1-1, 0 otherwise; the floor
+and the tube keep their cohesionless wall model) from the lift on, as plugdem's repose
+test applies the run's interactions when the tube lifts (its cached fill is cohesionless);
+``--cohesion-from fill`` turns it on for the fill as well.
 Output .npz: ``positions`` (N,3) m, ``radii`` (N,) m, ``velocities``, ``column_positions``
 / ``column_radii`` (the filled column just before the lift), ``floor_z`` = 0, ``axis_xy``
 = (0, 0), ``cylinder_radius``, ``box_lo`` / ``box_hi`` (the simulation domain), ``density``
@@ -143,6 +149,19 @@ def main(argv=None) -> int:
         default=0.01,
         help="height of the tube's facet rings, m (default 0.01; fewer facets = faster)",
     )
+    ap.add_argument(
+        "--cohesion-energy-density",
+        type=float,
+        default=0.0,
+        metavar="K",
+        help="substrate-substrate cohesion sjkr, J/m^3 (default 0: no cohesion model)",
+    )
+    ap.add_argument(
+        "--cohesion-from",
+        choices=("lift", "fill"),
+        default="lift",
+        help="cohesion from the lift on (default, as plugdem's repose) or from the fill",
+    )
     ap.add_argument("--seed", type=int, default=10009)
     ap.add_argument("--np", type=int, default=2, dest="nproc")
     ap.add_argument("--grid", default=None, help="processor grid, e.g. 2x1x1 (default N x 1 x 1)")
@@ -150,6 +169,10 @@ def main(argv=None) -> int:
     ap.add_argument("--keep-tmp", action="store_true")
     ap.add_argument("--json", default=None, help="also write the info JSON here")
     args = ap.parse_args(argv)
+    if args.cohesion_energy_density < 0:
+        ap.error("--cohesion-energy-density must be >= 0")
+    coh = args.cohesion_energy_density
+    coh_fill = coh if args.cohesion_from == "fill" else 0.0
 
     try:
         binary = lc.find_liggghts()
@@ -202,11 +225,14 @@ def main(argv=None) -> int:
             rest_min_steps=int(math.ceil(args.rest_min_time / args.dt / c)) * c,
             rest_max_steps=int(args.max_rest_time / args.dt),
             outfile="pile.dump",
+            coh=f"{coh:.10g}",
+            coh_fill=f"{coh_fill:.10g}",
         )
         print(
             f"LIGGGHTS {version}: lifting cylinder, {args.n} spheres, R = {R * 1e3:g} mm, tube "
             f"{tube_h * 1e3:.0f} mm ({ntri} facets), lift {args.lift_speed} m/s, "
-            f"{args.nproc} process(es)",
+            f"{args.nproc} process(es)"
+            + (f", cohesion sjkr k = {coh:g} J/m^3 from the {args.cohesion_from}" if coh else ""),
             file=sys.stderr,
         )
         text, wall = lc.run_deck(
@@ -248,6 +274,11 @@ def main(argv=None) -> int:
         "tube_height_m": tube_h,
         "tube_facets": ntri,
         "lift_speed_m_s": args.lift_speed,
+        "cohesion_energy_density_J_m3": coh,
+        "cohesion_from": args.cohesion_from if coh else None,
+        "pair_style": "gran model hertz tangential history "
+        + ("cohesion sjkr " if coh else "")
+        + "rolling_friction cdt",
         "column_top_m": float(filled.group(4)) if filled else None,  # highest particle centre
         "fill_v_t_m_s": float(filled.group(3)) if filled else None,
         "final_v_t_m_s": float(rested.group(3)) if rested else None,
