@@ -122,6 +122,10 @@ def run(
     for name, r in res.responses.items():
         table.add_row(name, f"{r.value:.4g}", r.unit)
     console.print(table)
+    if model := res.info.get("substrate_model"):
+        console.print(f"substrate model: {model}")
+    if (m := res.info.get("measurement")) and not m.get("valid", True):
+        console.print("[bold yellow]not a valid measurement[/]: " + "; ".join(m["problems"]))
     console.print(f"wall time {time.perf_counter() - t0:.1f} s"
                   + (f"; results in {out}" if out else ""))
 

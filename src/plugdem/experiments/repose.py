@@ -91,6 +91,21 @@ _NEGATIVE_SECTOR_DEG = 5.0
 _COHESION_KEYS = ("surface_energy", "cohesion_energy_density")
 
 
+def substrate_model(pre: dict, rolling_model: str | None = None) -> str:
+    """The substrate–substrate contact model of a run, in words (printed by ``plugdem
+    run repose``): the rolling model, the friction values and the cohesion law."""
+    inter = interactions_from(pre)[("substrate", "substrate")]
+    roll = rolling_model or inter.rolling_model
+    if inter.surface_energy > 0:
+        coh = f"JKR cohesion, surface energy {inter.surface_energy:g} J/m2"
+    elif inter.cohesion_energy_density > 0:
+        coh = (f"simplified JKR (SJKR) cohesion, {inter.cohesion_energy_density:g} J/m3")
+    else:
+        coh = "no cohesion"
+    return (f"Hertz-Mindlin, {coh}, {roll} rolling (e {inter.restitution:g}, "
+            f"mu_s {inter.static_friction:g}, mu_r {inter.rolling_friction:g})")
+
+
 class ReposeMeasurementError(RuntimeError):
     """The run did not produce a pile whose angle can be measured (clogged funnel, pile
     not at rest, too few spheres, no cone). A failed run, not a number."""
@@ -321,6 +336,7 @@ class Repose(Experiment):
                   "flat_pile": angle.flat,
                   "particles_left_in_funnel": n_funnel,
                   "measurement": measurement,
+                  "substrate_model": substrate_model(pre, self.rolling_model),
                   "test_time_s": sim.time - t_start, "steps": sim.step_count,
                   "method": self.method})
         res.files.update(files)
