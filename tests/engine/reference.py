@@ -12,12 +12,15 @@ import math
 
 import numpy as np
 
-from plugdem.engine import contacts as C
+from plugdem.engine.laws import table as C
+from plugdem.engine.laws.cdt import rolling_cdt
+from plugdem.engine.laws.epsd import rolling_epsd
+from plugdem.engine.laws.hertz_mindlin import hertz_mindlin
 from plugdem.engine.walls import PRIM_PLANE
 
-HM = C.hertz_mindlin.py_func
-CDT = C.rolling_cdt.py_func
-EPSD = C.rolling_epsd.py_func
+HM = hertz_mindlin.py_func
+CDT = rolling_cdt.py_func
+EPSD = rolling_epsd.py_func
 
 
 class ReferenceForces:

@@ -1,4 +1,4 @@
-"""The scalar contact laws of ``plugdem.engine.contacts`` against analytic numbers.
+"""The scalar contact laws of ``plugdem.engine.laws`` against analytic numbers.
 
 Called directly (compiled numba functions, Python scalars in and out), one step at a
 time, with the conventions of ``spec/CONTACT_MODELS.md`` §0: n from i to j, u the velocity
@@ -14,7 +14,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from plugdem.engine.contacts import hertz_mindlin, rolling_cdt, rolling_epsd
+from plugdem.engine.laws.cdt import rolling_cdt
+from plugdem.engine.laws.epsd import rolling_epsd
+from plugdem.engine.laws.hertz_mindlin import hertz_mindlin
 from plugdem.materials import Material, damping_ratio
 
 E_STAR = 2.0e9

@@ -18,7 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from plugdem.engine import bondlaw as BL
+from plugdem.engine.laws import bond as BL
+from plugdem.engine.laws.effective import effective_mass, reduced_inertia
+from plugdem.engine.neighbors import find_pair_slot
 from plugdem.materials import BondSpec
 
 MODE_NAMES = {BL.MODE_TENSION: "tension", BL.MODE_SHEAR: "shear",
@@ -72,18 +74,9 @@ def find_pair_slots(row_ptr, nbr, bi, bj):
     slot = np.full(nb, -1, dtype=np.int64)
     flip = np.zeros(nb, dtype=np.bool_)
     for b in range(nb):
-        i = bi[b]
-        j = bj[b]
-        for k in range(row_ptr[i], row_ptr[i + 1]):
-            if nbr[k] == j:
-                slot[b] = k
-                break
-        if slot[b] < 0:
-            for k in range(row_ptr[j], row_ptr[j + 1]):
-                if nbr[k] == i:
-                    slot[b] = k
-                    flip[b] = True
-                    break
+        q, flipped = find_pair_slot(row_ptr, nbr, bi[b], bj[b])
+        slot[b] = q
+        flip[b] = flipped
     return slot, flip
 
 
@@ -129,7 +122,7 @@ class BondSet:
 
     @property
     def params(self) -> np.ndarray:
-        """Per-bond parameter rows (columns ``bondlaw.B_*``), assembled on request and
+        """Per-bond parameter rows (columns ``laws.bond.B_*``), assembled on request and
         read-only: change ``spec_table`` (one row per BondSpec) or ``radius`` instead."""
         p = self.spec_table[self.spec]
         p[:, BL.B_RADIUS] = self.radius
@@ -305,8 +298,8 @@ class BondSet:
         jp = 0.5 * np.pi * rb**4
         ma, mb = masses[self.bi], masses[self.bj]
         ia, ib = inertias[self.bi], inertias[self.bj]
-        m_star = ma * mb / (ma + mb)
-        i_star = ia * ib / (ia + ib)
+        m_star = effective_mass.py_func(ma, mb)
+        i_star = reduced_inertia.py_func(ia, ib)
         w2 = np.max(np.stack([p[:, BL.B_SN] * area / m_star, 3.5 * p[:, BL.B_ST] * area / m_star,
                               p[:, BL.B_ST] * jp / i_star, 0.5 * p[:, BL.B_SN] * jp / i_star]))
         w = math.sqrt(float(w2))

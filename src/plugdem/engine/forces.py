@@ -1,18 +1,15 @@
 """The contact force pass: one parallel loop over particles.
 
 Row i of the half list holds the pairs (i, j) and the wall primitives near i. For each
-of them the scalar laws of :mod:`plugdem.engine.contacts` give the load on i, kept in
-registers, and the load on the other body, stored per pair (force, torque, and the
+of them the loop works out the geometry (normal, overlap, lever arms, velocity at the
+contact point) and calls the laws of :mod:`plugdem.engine.laws`, the same evaluators for
+a pair and for a wall: ``contact.contact_load`` for a touching contact (Hertz-Mindlin,
+cohesion, rolling), ``cohesion.jkr_gap_force`` across a JKR gap, and for a bond (pairs
+only) ``bond.bond_update``, its failure test and ``bond.bond_load``. The load on i is
+kept in registers, the load on the other body stored per pair (force, torque, and the
 scalar ``μ_r F_ne R_j`` of the EDEM rolling model) for the reduction pass. Wall loads
-are stored per wall slot and summed per wall afterwards in a fixed order.
-
-A bonded pair's bond is evaluated here too, with the pair's normal, lever arms and
-contact-point velocity: the incremental law of :mod:`plugdem.engine.bondlaw` (EDEM
-"Hertz-Mindlin with Bonding" after Potyondy & Cundall 2004, spec CONTACT_MODELS §3.4–3.5;
-formulas in that module's docstring) is written out in the loop, because a call to it
-cost more than the law. Its stresses are those of :func:`bondlaw.bond_stresses`
-(σ_max = F_n/A + 2|M_t| R_B/J, τ_max = |F_t|/A + |M_n| R_B/J), computed from the scalars
-at hand.
+are stored per wall slot and summed per wall afterwards in a fixed order. The loop holds
+no physics of its own.
 """
 
 from __future__ import annotations
@@ -21,13 +18,38 @@ import math
 
 from numba import njit, prange
 
-from plugdem.engine import bondlaw as BL
-from plugdem.engine import contacts as C
+from plugdem.engine.laws import bond as BL
 from plugdem.engine.laws import cohesion as J
+from plugdem.engine.laws import table as T
+from plugdem.engine.laws.contact import contact_load
+from plugdem.engine.laws.effective import effective_radius
 from plugdem.engine.walls import PRIM_TRI, primitive_query, triangle_beyond
 
 #: wall-slot state of a listed triangle skipped this step: out of reach, nothing stored
 SLOT_CLEAR = 6
+
+
+@njit(cache=True, inline="always")
+def _clear_history(hist, rhist, has_rhist, k):
+    """Forget slot k's contact history: the tangential spring and the rolling spring."""
+    hist[k, 0] = 0.0
+    hist[k, 1] = 0.0
+    hist[k, 2] = 0.0
+    if has_rhist:
+        rhist[k, 0] = 0.0
+        rhist[k, 1] = 0.0
+        rhist[k, 2] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _clear_load(force, torque, k):
+    """Zero slot k's stored load on the other body (force and torque)."""
+    force[k, 0] = 0.0
+    force[k, 1] = 0.0
+    force[k, 2] = 0.0
+    torque[k, 0] = 0.0
+    torque[k, 1] = 0.0
+    torque[k, 2] = 0.0
 
 
 @njit(cache=True, parallel=True)
@@ -44,16 +66,13 @@ def contact_pass(
     has_rhist = rhist.shape[0] == hist.shape[0]
     has_wrhist = wrhist.shape[0] == whist.shape[0]
     has_bonds = bstate.shape[0] > 0
-    # any cohesive pair (JKR or SJKR)? the cohesion branches cost nothing without one
-    has_coh = False
+    # any JKR pair? JKR acts across a gap: without one, no gap test costs anything
     has_jkr = False
     for a in range(table.shape[0]):
         for c in range(table.shape[1]):
-            code = table[a, c, C.P_COH_MODEL]
-            if code == J.COH_JKR or code == J.COH_SJKR:
-                has_coh = True
-            if code == J.COH_JKR:
+            if table[a, c, T.P_COH_MODEL] == J.COH_JKR:
                 has_jkr = True
+    options = (dt, keep_norm, clamp, bound_total, roll_limit)  # laws.contact.contact_load
     for i in prange(n):
         xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
         vi0, vi1, vi2 = v[i, 0], v[i, 1], v[i, 2]
@@ -81,26 +100,16 @@ def contact_pass(
             bonded = b >= 0 and bstatus[b] == 1
             gap_jkr = False  # apart, but within the JKR cut-off: attraction only
             if has_jkr and not touching:
-                if table[mati, mat[j], C.P_COH_MODEL] == J.COH_JKR:
-                    reach = rs - table[mati, mat[j], C.P_COH_CUT] * (ri * rj / rs) ** (1.0 / 3.0)
+                if table[mati, mat[j], T.P_COH_MODEL] == J.COH_JKR:
+                    reach = rs - table[mati, mat[j], T.P_COH_CUT] * effective_radius(
+                        ri, rj) ** (1.0 / 3.0)
                     gap_jkr = dist2 < reach * reach
             if not touching and not bonded and not gap_jkr:
                 # most listed pairs are apart and stay apart: clear their slots once
                 if pact[k]:
                     pact[k] = 0
-                    hist[k, 0] = 0.0
-                    hist[k, 1] = 0.0
-                    hist[k, 2] = 0.0
-                    if has_rhist:
-                        rhist[k, 0] = 0.0
-                        rhist[k, 1] = 0.0
-                        rhist[k, 2] = 0.0
-                    pf[k, 0] = 0.0
-                    pf[k, 1] = 0.0
-                    pf[k, 2] = 0.0
-                    pt[k, 0] = 0.0
-                    pt[k, 1] = 0.0
-                    pt[k, 2] = 0.0
+                    _clear_history(hist, rhist, has_rhist, k)
+                    _clear_load(pf, pt, k)
                     pr[k] = 0.0
                 continue
             pact[k] = 1
@@ -120,97 +129,50 @@ def contact_pass(
             uy = vi1 - v[j, 1] + (sz * nx - sx * nz)
             uz = vi2 - v[j, 2] + (sx * ny - sy * nx)
             if touching:
-                matj = mat[j]
-                mj = m[j]
-                r_star = ri * rj / rs
-                m_star = mi * mj / (mi + mj)
-                f_add = 0.0
-                f_bound = -1.0
-                if has_coh:
-                    coh = table[mati, matj, C.P_COH_MODEL]
-                    if coh == J.COH_JKR:
-                        e_star = table[mati, matj, C.P_ESTAR]
-                        gam = table[mati, matj, C.P_COH_PARAM]
-                        a_j = J.jkr_contact_radius(delta, r_star, e_star, gam)
-                        f_add = (J.jkr_force(a_j, r_star, e_star, gam)
-                                 - (4.0 / 3.0) * e_star * math.sqrt(r_star * delta) * delta)
-                        f_bound = J.jkr_repulsive_part(a_j, r_star, e_star)
-                    elif coh == J.COH_SJKR:
-                        f_add = -table[mati, matj, C.P_COH_PARAM] * J.intersection_area(
-                            dist, ri, rj)
-                (cfx, cfy, cfz, ftx, fty, ftz, f_ne, h0, h1, h2) = C.hertz_mindlin(
-                    nx, ny, nz, delta, ux, uy, uz, r_star, m_star, table[mati, matj, C.P_ESTAR],
-                    table[mati, matj, C.P_GSTAR], table[mati, matj, C.P_BETA],
-                    table[mati, matj, C.P_MU_S], hist[k, 0], hist[k, 1], hist[k, 2], dt,
-                    keep_norm, clamp, bound_total, f_add, f_bound,
+                r0 = 0.0
+                r1 = 0.0
+                r2 = 0.0
+                if has_rhist:
+                    r0 = rhist[k, 0]
+                    r1 = rhist[k, 1]
+                    r2 = rhist[k, 2]
+                (cfx, cfy, cfz, ftx, fty, ftz, m_roll, rx, ry, rz, h0, h1, h2, r0, r1,
+                 r2) = contact_load(
+                    nx, ny, nz, delta, dist, ux, uy, uz,
+                    wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2],
+                    ri, mi, inv_I[i], rj, m[j], inv_I[j], False,
+                    T.pair_params(table, mati, mat[j]),
+                    hist[k, 0], hist[k, 1], hist[k, 2], r0, r1, r2, options,
                 )
                 hist[k, 0] = h0
                 hist[k, 1] = h1
                 hist[k, 2] = h2
+                if has_rhist:
+                    rhist[k, 0] = r0
+                    rhist[k, 1] = r1
+                    rhist[k, 2] = r2
                 # torque of the tangential force: r_i × F_t with r_i = a_i n (on j: a_j n × F_t)
                 cx = ny * ftz - nz * fty
                 cy = nz * ftx - nx * ftz
                 cz = nx * fty - ny * ftx
-                tix = ai * cx
-                tiy = ai * cy
-                tiz = ai * cz
-                tjx = aj * cx
-                tjy = aj * cy
-                tjz = aj * cz
-                model = int(table[mati, matj, C.P_ROLL_MODEL])
-                prj = 0.0
-                if model == C.ROLL_EDEM:
-                    mu_fn = table[mati, matj, C.P_MU_R] * f_ne
-                    s_roll += mu_fn * ai
-                    prj = mu_fn * aj
-                elif model == C.ROLL_CDT:
-                    i_eff = 1.0 / (inv_I[i] + inv_I[j])
-                    rx, ry, rz = C.rolling_cdt(
-                        nx, ny, nz, wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2], f_ne,
-                        table[mati, matj, C.P_MU_R], r_star, i_eff, dt, roll_limit,
-                    )
-                    tix += rx
-                    tiy += ry
-                    tiz += rz
-                    tjx -= rx
-                    tjy -= ry
-                    tjz -= rz
-                elif model == C.ROLL_EPSD:
-                    i_r = 1.0 / (1.0 / (1.0 / inv_I[i] + mi * ri * ri)
-                                 + 1.0 / (1.0 / inv_I[j] + mj * rj * rj))
-                    rx, ry, rz, m0, m1, m2 = C.rolling_epsd(
-                        nx, ny, nz, wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2], delta, f_ne,
-                        table[mati, matj, C.P_MU_R], r_star, table[mati, matj, C.P_ESTAR],
-                        table[mati, matj, C.P_KR_FACTOR], table[mati, matj, C.P_ETA_R], i_r,
-                        rhist[k, 0], rhist[k, 1], rhist[k, 2], dt,
-                    )
-                    rhist[k, 0] = m0
-                    rhist[k, 1] = m1
-                    rhist[k, 2] = m2
-                    tix += rx
-                    tiy += ry
-                    tiz += rz
-                    tjx -= rx
-                    tjy -= ry
-                    tjz -= rz
+                tix = ai * cx + rx
+                tiy = ai * cy + ry
+                tiz = ai * cz + rz
+                tjx = aj * cx - rx
+                tjy = aj * cy - ry
+                tjz = aj * cz - rz
+                s_roll += m_roll * ai
+                prj = m_roll * aj
             else:  # apart: a bond or JKR's attraction across the gap; no contact history
-                hist[k, 0] = 0.0
-                hist[k, 1] = 0.0
-                hist[k, 2] = 0.0
-                if has_rhist:
-                    rhist[k, 0] = 0.0
-                    rhist[k, 1] = 0.0
-                    rhist[k, 2] = 0.0
+                _clear_history(hist, rhist, has_rhist, k)
                 cfx = 0.0
                 cfy = 0.0
                 cfz = 0.0
                 if gap_jkr:  # F(a(δ)) < 0 along n, δ = rs − d < 0; no damping, no F_t
                     matj = mat[j]
-                    r_star = ri * rj / rs
-                    e_star = table[mati, matj, C.P_ESTAR]
-                    gam = table[mati, matj, C.P_COH_PARAM]
-                    f_j = J.jkr_force(J.jkr_contact_radius(delta, r_star, e_star, gam),
-                                      r_star, e_star, gam)
+                    f_j = J.jkr_gap_force(delta, effective_radius(ri, rj),
+                                          table[mati, matj, T.P_ESTAR],
+                                          table[mati, matj, T.P_COH_PARAM])
                     cfx = -f_j * nx
                     cfy = -f_j * ny
                     cfz = -f_j * nz
@@ -222,61 +184,23 @@ def contact_pass(
                 tjz = 0.0
                 prj = 0.0
             if bonded:
-                # the bond law (module bondlaw; written out here, where the pair's
-                # geometry is at hand: a call would cost more than the law itself)
                 sp = bspec[b]
-                if bspec_table[sp, BL.B_ROT_WEIGHTED] != 0.0:
-                    wx = (ri * wi0 - rj * w[j, 0]) * inv_d
-                    wy = (ri * wi1 - rj * w[j, 1]) * inv_d
-                    wz = (ri * wi2 - rj * w[j, 2]) * inv_d
-                else:
-                    wx = wi0 - w[j, 0]
-                    wy = wi1 - w[j, 1]
-                    wz = wi2 - w[j, 2]
-                un = ux * nx + uy * ny + uz * nz
-                wn = wx * nx + wy * ny + wz * nz
+                wx, wy, wz = BL.bond_rotation_rate(
+                    bspec_table[sp, BL.B_ROT_WEIGHTED] != 0.0, ri, rj, inv_d,
+                    wi0, wi1, wi2, w[j, 0], w[j, 1], w[j, 2])
                 r_b = bradius[b]
-                area = math.pi * r_b * r_b
-                j_polar = 0.5 * area * r_b * r_b
                 s_n = bspec_table[sp, BL.B_SN]
                 s_t = bspec_table[sp, BL.B_ST]
-                kn = s_n * area * dt
-                kt = s_t * area * dt
-                ktw = s_t * j_polar * dt
-                kb = s_n * 0.5 * j_polar * dt
-                # normal parts: re-projected scalars; tangential parts: the stored vector
-                # plus the increment, projected onto the current tangent plane
-                fn = bstate[b, 0] * nx + bstate[b, 1] * ny + bstate[b, 2] * nz - kn * un
-                mn = bstate[b, 6] * nx + bstate[b, 7] * ny + bstate[b, 8] * nz - ktw * wn
-                ax = bstate[b, 3] - kt * ux
-                ay = bstate[b, 4] - kt * uy
-                az = bstate[b, 5] - kt * uz
-                an = ax * nx + ay * ny + az * nz
-                bftx = ax - an * nx
-                bfty = ay - an * ny
-                bftz = az - an * nz
-                ex = bstate[b, 9] - kb * wx
-                ey = bstate[b, 10] - kb * wy
-                ez = bstate[b, 11] - kb * wz
-                en = ex * nx + ey * ny + ez * nz
-                mtx = ex - en * nx
-                mty = ey - en * ny
-                mtz = ez - en * nz
+                fn, bftx, bfty, bftz, mn, mtx, mty, mtz = BL.bond_update(
+                    nx, ny, nz, ux, uy, uz, wx, wy, wz, bstate, b, s_n, s_t, r_b, dt)
                 # failure (σ positive in tension: the force on i points towards j)
-                inv_area = 1.0 / area
-                r_over_j = 2.0 * inv_area / r_b  # R_B / J
-                sig_n = (abs(fn) if bspec_table[sp, BL.B_STRESS_ABS] != 0.0 else fn) * inv_area
-                mt = math.sqrt(mtx * mtx + mty * mty + mtz * mtz)
-                ft = math.sqrt(bftx * bftx + bfty * bfty + bftz * bftz)
-                sig = sig_n + 2.0 * mt * r_over_j
-                tau = ft * inv_area + abs(mn) * r_over_j
-                mode = 0
-                if sig > bspec_table[sp, BL.B_SIGMA_C]:
-                    mode = BL.MODE_TENSION
-                elif tau > bspec_table[sp, BL.B_TAU_C]:
-                    mode = BL.MODE_SHEAR
-                elif bspec_table[sp, BL.B_BREAK_ON_LOSS] != 0.0 and dist > Rc[i] + Rc[j]:
-                    mode = BL.MODE_SEPARATION
+                sig, tau = BL.bond_failure_stresses(
+                    fn, math.sqrt(bftx * bftx + bfty * bfty + bftz * bftz), abs(mn),
+                    math.sqrt(mtx * mtx + mty * mty + mtz * mtz), r_b,
+                    bspec_table[sp, BL.B_STRESS_ABS] != 0.0)
+                mode = BL.bond_failure_mode(
+                    sig, tau, bspec_table[sp, BL.B_SIGMA_C], bspec_table[sp, BL.B_TAU_C],
+                    bspec_table[sp, BL.B_BREAK_ON_LOSS] != 0.0 and dist > Rc[i] + Rc[j])
                 if mode != 0:  # broken now: no load; its state row holds the event
                     bstatus[b] = 0
                     bstate[b, 0] = step
@@ -299,39 +223,15 @@ def contact_pass(
                     bstate[b, 9] = mtx
                     bstate[b, 10] = mty
                     bstate[b, 11] = mtz
-                    gx = fn * nx + bftx
-                    gy = fn * ny + bfty
-                    gz = fn * nz + bftz
-                    qx = mn * nx + mtx
-                    qy = mn * ny + mty
-                    qz = mn * nz + mtz
-                    zeta = bspec_table[sp, BL.B_DAMPING]
-                    if zeta > 0.0:  # the optional bond dashpot (not stored)
-                        utx = ux - un * nx
-                        uty = uy - un * ny
-                        utz = uz - un * nz
-                        wtx = wx - wn * nx
-                        wty = wy - wn * ny
-                        wtz = wz - wn * nz
-                        m_star = mi * m[j] / (mi + m[j])
-                        i_star = 1.0 / (inv_I[i] + inv_I[j])
-                        cn = 2.0 * zeta * math.sqrt(m_star * s_n * area)
-                        ct = 2.0 * zeta * math.sqrt(m_star * s_t * area)
-                        ctw = 2.0 * zeta * math.sqrt(i_star * s_t * j_polar)
-                        cb = 2.0 * zeta * math.sqrt(i_star * s_n * 0.5 * j_polar)
-                        gx -= cn * un * nx + ct * utx
-                        gy -= cn * un * ny + ct * uty
-                        gz -= cn * un * nz + ct * utz
-                        qx -= ctw * wn * nx + cb * wtx
-                        qy -= ctw * wn * ny + cb * wty
-                        qz -= ctw * wn * nz + cb * wtz
-                        # the tangential dashpot acts at the contact point like F_t
-                        bftx -= ct * utx
-                        bfty -= ct * uty
-                        bftz -= ct * utz
-                    bx = ny * bftz - nz * bfty
-                    by = nz * bftx - nx * bftz
-                    bz = nx * bfty - ny * bftx
+                    gx, gy, gz, qx, qy, qz, btx, bty, btz = BL.bond_load(
+                        nx, ny, nz, ux, uy, uz, wx, wy, wz, fn, bftx, bfty, bftz, mn, mtx,
+                        mty, mtz, s_n, s_t, r_b, bspec_table[sp, BL.B_DAMPING], mi, m[j],
+                        inv_I[i], inv_I[j],
+                    )
+                    # the tangential force acts at the contact point: lever arms a_i, a_j
+                    bx = ny * btz - nz * bty
+                    by = nz * btx - nx * btz
+                    bz = nx * bty - ny * btx
                     cfx += gx
                     cfy += gy
                     cfz += gz
@@ -363,8 +263,8 @@ def contact_pass(
         if has_jkr:  # JKR reaches across a gap: widen the skip bound by the largest cut-off
             cut_min = 0.0
             for c in range(table.shape[1]):
-                if table[mati, c, C.P_COH_MODEL] == J.COH_JKR:
-                    cut_min = min(cut_min, table[mati, c, C.P_COH_CUT])
+                if table[mati, c, T.P_COH_MODEL] == J.COH_JKR:
+                    cut_min = min(cut_min, table[mati, c, T.P_COH_CUT])
             far = (ri - cut_min * ri ** (1.0 / 3.0)) * (1.0 + 1e-9)
         for q in range(q0, q1):
             pidx = wprim[q]
@@ -400,8 +300,8 @@ def contact_pass(
             reach_w = 0.0  # how far beyond touching the wall still acts (JKR)
             if has_jkr:
                 matw = wall_mat[prim_wall[pidx]]
-                if table[mati, matw, C.P_COH_MODEL] == J.COH_JKR:
-                    reach_w = -table[mati, matw, C.P_COH_CUT] * ri ** (1.0 / 3.0)
+                if table[mati, matw, T.P_COH_MODEL] == J.COH_JKR:
+                    reach_w = -table[mati, matw, T.P_COH_CUT] * ri ** (1.0 / 3.0)
             if ri + reach_w - dist > 0.0:
                 sstate[q] = 1
                 if prim_types[pidx] == PRIM_TRI:
@@ -444,19 +344,8 @@ def contact_pass(
             if sstate[q] != 1:
                 if sstate[q] == SLOT_CLEAR:
                     continue
-                whist[q, 0] = 0.0
-                whist[q, 1] = 0.0
-                whist[q, 2] = 0.0
-                if has_wrhist:
-                    wrhist[q, 0] = 0.0
-                    wrhist[q, 1] = 0.0
-                    wrhist[q, 2] = 0.0
-                wforce[q, 0] = 0.0
-                wforce[q, 1] = 0.0
-                wforce[q, 2] = 0.0
-                wtorque[q, 0] = 0.0
-                wtorque[q, 1] = 0.0
-                wtorque[q, 2] = 0.0
+                _clear_history(whist, wrhist, has_wrhist, q)
+                _clear_load(wforce, wtorque, q)
                 continue
             delta = ri - sgeom[q, 0]
             nx = sgeom[q, 1]
@@ -481,75 +370,46 @@ def contact_pass(
             uy = vi1 - vwy + ai * (wi2 * nx - wi0 * nz)
             uz = vi2 - vwz + ai * (wi0 * ny - wi1 * nx)
             matw = wall_mat[wl]
-            f_add = 0.0
-            f_bound = -1.0
-            if has_coh:
-                coh = table[mati, matw, C.P_COH_MODEL]
-                e_star = table[mati, matw, C.P_ESTAR]
-                gam = table[mati, matw, C.P_COH_PARAM]
-                if coh == J.COH_JKR:
-                    a_j = J.jkr_contact_radius(delta, ri, e_star, gam)
-                    if delta <= 0.0:  # across the gap: F(a(δ)) < 0 along n only
-                        f_j = J.jkr_force(a_j, ri, e_star, gam)
-                        whist[q, 0] = 0.0
-                        whist[q, 1] = 0.0
-                        whist[q, 2] = 0.0
-                        if has_wrhist:
-                            wrhist[q, 0] = 0.0
-                            wrhist[q, 1] = 0.0
-                            wrhist[q, 2] = 0.0
-                        fx -= f_j * nx
-                        fy -= f_j * ny
-                        fz -= f_j * nz
-                        wforce[q, 0] = f_j * nx
-                        wforce[q, 1] = f_j * ny
-                        wforce[q, 2] = f_j * nz
-                        wtorque[q, 0] = (ly * nz - lz * ny) * f_j
-                        wtorque[q, 1] = (lz * nx - lx * nz) * f_j
-                        wtorque[q, 2] = (lx * ny - ly * nx) * f_j
-                        continue
-                    f_add = (J.jkr_force(a_j, ri, e_star, gam)
-                             - (4.0 / 3.0) * e_star * math.sqrt(ri * delta) * delta)
-                    f_bound = J.jkr_repulsive_part(a_j, ri, e_star)
-                elif coh == J.COH_SJKR:
-                    f_add = -gam * J.cap_area(delta, ri)
-            (cfx, cfy, cfz, ftx, fty, ftz, f_ne, h0, h1, h2) = C.hertz_mindlin(
-                nx, ny, nz, delta, ux, uy, uz, ri, mi, table[mati, matw, C.P_ESTAR],
-                table[mati, matw, C.P_GSTAR], table[mati, matw, C.P_BETA],
-                table[mati, matw, C.P_MU_S], whist[q, 0], whist[q, 1], whist[q, 2], dt,
-                keep_norm, clamp, bound_total, f_add, f_bound,
+            if (has_jkr and delta <= 0.0
+                    and table[mati, matw, T.P_COH_MODEL] == J.COH_JKR):
+                # across the gap: F(a(δ)) < 0 along n only, no contact history
+                f_j = J.jkr_gap_force(delta, ri, table[mati, matw, T.P_ESTAR],
+                                      table[mati, matw, T.P_COH_PARAM])
+                _clear_history(whist, wrhist, has_wrhist, q)
+                fx -= f_j * nx
+                fy -= f_j * ny
+                fz -= f_j * nz
+                wforce[q, 0] = f_j * nx
+                wforce[q, 1] = f_j * ny
+                wforce[q, 2] = f_j * nz
+                wtorque[q, 0] = (ly * nz - lz * ny) * f_j
+                wtorque[q, 1] = (lz * nx - lx * nz) * f_j
+                wtorque[q, 2] = (lx * ny - ly * nx) * f_j
+                continue
+            r0 = 0.0
+            r1 = 0.0
+            r2 = 0.0
+            if has_wrhist:
+                r0 = wrhist[q, 0]
+                r1 = wrhist[q, 1]
+                r2 = wrhist[q, 2]
+            (cfx, cfy, cfz, ftx, fty, ftz, m_roll, rx, ry, rz, h0, h1, h2, r0, r1,
+             r2) = contact_load(
+                nx, ny, nz, delta, 0.0, ux, uy, uz, wi0 - ox, wi1 - oy, wi2 - oz,
+                ri, mi, inv_I[i], 0.0, 0.0, 0.0, True, T.pair_params(table, mati, matw),
+                whist[q, 0], whist[q, 1], whist[q, 2], r0, r1, r2, options,
             )
             whist[q, 0] = h0
             whist[q, 1] = h1
             whist[q, 2] = h2
-            tix = ai * (ny * ftz - nz * fty)
-            tiy = ai * (nz * ftx - nx * ftz)
-            tiz = ai * (nx * fty - ny * ftx)
-            model = int(table[mati, matw, C.P_ROLL_MODEL])
-            if model == C.ROLL_EDEM:
-                s_roll += table[mati, matw, C.P_MU_R] * f_ne * ai
-            elif model == C.ROLL_CDT:
-                rx, ry, rz = C.rolling_cdt(
-                    nx, ny, nz, wi0 - ox, wi1 - oy, wi2 - oz, f_ne, table[mati, matw, C.P_MU_R], ri,
-                    1.0 / inv_I[i], dt, roll_limit,
-                )
-                tix += rx
-                tiy += ry
-                tiz += rz
-            elif model == C.ROLL_EPSD:
-                i_r = 1.0 / inv_I[i] + mi * ri * ri
-                rx, ry, rz, m0, m1, m2 = C.rolling_epsd(
-                    nx, ny, nz, wi0 - ox, wi1 - oy, wi2 - oz, delta, f_ne,
-                    table[mati, matw, C.P_MU_R], ri, table[mati, matw, C.P_ESTAR],
-                    table[mati, matw, C.P_KR_FACTOR], table[mati, matw, C.P_ETA_R], i_r,
-                    wrhist[q, 0], wrhist[q, 1], wrhist[q, 2], dt,
-                )
-                wrhist[q, 0] = m0
-                wrhist[q, 1] = m1
-                wrhist[q, 2] = m2
-                tix += rx
-                tiy += ry
-                tiz += rz
+            if has_wrhist:
+                wrhist[q, 0] = r0
+                wrhist[q, 1] = r1
+                wrhist[q, 2] = r2
+            tix = ai * (ny * ftz - nz * fty) + rx
+            tiy = ai * (nz * ftx - nx * ftz) + ry
+            tiz = ai * (nx * fty - ny * ftx) + rz
+            s_roll += m_roll * ai
             fx += cfx
             fy += cfy
             fz += cfz

@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit, prange
 
 from plugdem.engine.forces import contact_pass, sum_wall_loads
+from plugdem.engine.laws.edem_standard import rolling_torque
 
 STATUS_DONE, STATUS_REBUILD, STATUS_NAN, STATUS_ESCAPE, STATUS_SPEED = 0, 1, 2, 3, 4
 BLOCK = 64
@@ -69,18 +70,11 @@ def reduce_and_integrate(
                 tz += pt[k, 2]
                 s += pr[k]
             wx, wy, wz = w[i, 0], w[i, 1], w[i, 2]
-            if s > 0.0:
-                # EDEM standard rolling: −Σ(μ_r F_ne R_i) ω̂_i, never reversing ω in one step
-                wabs = math.sqrt(wx * wx + wy * wy + wz * wz)
-                if wabs > 0.0:
-                    if roll_limit:
-                        cap = wabs / (inv_I[i] * dt)
-                        if s > cap:
-                            s = cap
-                    c = s / wabs
-                    tx -= c * wx
-                    ty -= c * wy
-                    tz -= c * wz
+            if s > 0.0:  # EDEM standard rolling: −Σ(μ_r F_ne R_i) ω̂_i
+                rx, ry, rz = rolling_torque(s, wx, wy, wz, inv_I[i], dt, roll_limit)
+                tx += rx
+                ty += ry
+                tz += rz
             f[i, 0] = fx
             f[i, 1] = fy
             f[i, 2] = fz

@@ -130,12 +130,36 @@ def transpose_list(row_ptr, nbr, n):
     return col_ptr, col_k
 
 
-@njit(cache=True, parallel=True)
-def carry_pair_history(row_ptr, nbr, perm, old_row_ptr, old_nbr, old_hist, new_hist):
-    """Copy per-pair history (antisymmetric vectors) from the old list into the new one.
+@njit(cache=True, inline="always")
+def find_slot(row_ptr, keys, row, key):
+    """Slot of ``key`` in CSR row ``row`` (``keys[row_ptr[row]:row_ptr[row + 1]]``), or −1."""
+    for q in range(row_ptr[row], row_ptr[row + 1]):
+        if keys[q] == key:
+            return q
+    return -1
 
-    ``perm[new] = old`` slot (−1 for a particle that did not exist). A pair sits in its
-    owner's row; when the roles of i and j changed, the history is negated.
+
+@njit(cache=True, inline="always")
+def find_pair_slot(row_ptr, nbr, i, j):
+    """(slot, flipped) of the pair of particles i and j in a half list: it sits in the
+    row of its owner, i's (flipped False) or j's (True); slot −1 when not listed."""
+    q = find_slot(row_ptr, nbr, i, j)
+    if q >= 0:
+        return q, False
+    return find_slot(row_ptr, nbr, j, i), True
+
+
+@njit(cache=True, parallel=True)
+def carry_history(row_ptr, keys, perm, old_row_ptr, old_keys, old_hist, new_hist, pairs):
+    """Copy per-slot history from the old list into the new one (the one carry-over of
+    contact history across a rebuild, for pair slots and for wall slots alike).
+
+    ``perm[new] = old`` particle slot (−1 for a particle that did not exist). A slot of
+    row i is found again in row ``perm[i]`` of the old list by its key: with ``pairs``
+    the other particle (its old slot ``perm[keys[k]]``; a pair sits in its owner's row,
+    so when i and j changed roles it is found in the other row and its history, an
+    antisymmetric vector, is negated), else the wall primitive ``keys[k]``. Slots not
+    found start from zero.
     """
     n = row_ptr.shape[0] - 1
     w = old_hist.shape[1]
@@ -146,22 +170,24 @@ def carry_pair_history(row_ptr, nbr, perm, old_row_ptr, old_nbr, old_hist, new_h
                 new_hist[k, c] = 0.0
             if oi < 0:
                 continue
-            oj = perm[nbr[k]]
-            if oj < 0:
+            if pairs:
+                oj = perm[keys[k]]
+                if oj < 0:
+                    continue
+                q, flipped = find_pair_slot(old_row_ptr, old_keys, oi, oj)
+            else:
+                q = find_slot(old_row_ptr, old_keys, oi, keys[k])
+                flipped = False
+            if q < 0:
                 continue
-            found = False
-            for q in range(old_row_ptr[oi], old_row_ptr[oi + 1]):
-                if old_nbr[q] == oj:
-                    for c in range(w):
-                        new_hist[k, c] = old_hist[q, c]
-                    found = True
-                    break
-            if not found:
-                for q in range(old_row_ptr[oj], old_row_ptr[oj + 1]):
-                    if old_nbr[q] == oi:
-                        for c in range(w):
-                            new_hist[k, c] = -old_hist[q, c]
-                        break
+            sign = -1.0 if flipped else 1.0
+            for c in range(w):
+                new_hist[k, c] = sign * old_hist[q, c]
+
+
+def carry_pair_history(row_ptr, nbr, perm, old_row_ptr, old_nbr, old_hist, new_hist):
+    """:func:`carry_history` of the pair slots (keys: the other particle)."""
+    carry_history(row_ptr, nbr, perm, old_row_ptr, old_nbr, old_hist, new_hist, True)
 
 
 @njit(cache=True, parallel=True)
@@ -261,23 +287,9 @@ def build_wall_list(x, radius, skin, prim_types, prims, cells, grid):
     return row_ptr, out, dist
 
 
-@njit(cache=True, parallel=True)
 def carry_wall_history(row_ptr, prim, perm, old_row_ptr, old_prim, old_hist, new_hist):
-    n = row_ptr.shape[0] - 1
-    w = old_hist.shape[1]
-    for i in prange(n):
-        oi = perm[i]
-        for k in range(row_ptr[i], row_ptr[i + 1]):
-            for c in range(w):
-                new_hist[k, c] = 0.0
-            if oi < 0:
-                continue
-            p = prim[k]
-            for q in range(old_row_ptr[oi], old_row_ptr[oi + 1]):
-                if old_prim[q] == p:
-                    for c in range(w):
-                        new_hist[k, c] = old_hist[q, c]
-                    break
+    """:func:`carry_history` of the wall slots (keys: the primitive)."""
+    carry_history(row_ptr, prim, perm, old_row_ptr, old_prim, old_hist, new_hist, False)
 
 
 class GridSpec:

@@ -7,15 +7,14 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from plugdem.engine import contacts as C
 from plugdem.engine.laws import cohesion as J
-from plugdem.materials import (
-    ROLLING_MODEL_CODES,
-    Interaction,
-    Material,
+from plugdem.engine.laws import table as C
+from plugdem.engine.laws.effective import (
+    damping_ratio,
     effective_shear_modulus,
     effective_youngs_modulus,
 )
+from plugdem.materials import ROLLING_MODEL_CODES, Interaction, Material
 
 
 def pair_key(a: str, b: str) -> tuple[str, str]:
@@ -56,8 +55,9 @@ def pair_table(
 ) -> np.ndarray:
     """(n_mat, n_mat, N_PAIR_PARAMS) float64 table; NaN rows mark pairs without interaction.
 
-    Columns: E*, G*, β, μ_s, μ_r, rolling model code, η_r, k_r prefactor, cohesion model
-    code, its parameter (γ or k), the JKR cut-off per R*^{1/3}.
+    Columns (``engine.laws.table``): E*, G*, β (``engine.laws.effective``), μ_s, μ_r,
+    rolling model code, η_r, k_r prefactor, cohesion model code, its parameter (γ or k),
+    the JKR cut-off per R*^{1/3}.
     """
     n = len(materials)
     table = np.full((n, n, C.N_PAIR_PARAMS), np.nan)
@@ -67,9 +67,10 @@ def pair_table(
             if inter is None:
                 continue
             row = table[a, b]
-            row[C.P_ESTAR] = effective_youngs_modulus(materials[a], materials[b])
-            row[C.P_GSTAR] = effective_shear_modulus(materials[a], materials[b])
-            row[C.P_BETA] = inter.beta
+            ma, mb = materials[a], materials[b]
+            row[C.P_ESTAR] = effective_youngs_modulus(ma.E, ma.poisson, mb.E, mb.poisson)
+            row[C.P_GSTAR] = effective_shear_modulus(ma.G, ma.poisson, mb.G, mb.poisson)
+            row[C.P_BETA] = damping_ratio(inter.restitution)
             row[C.P_MU_S] = inter.static_friction
             row[C.P_MU_R] = inter.rolling_friction
             model = inter.rolling_model if inter.rolling_friction > 0 else "none"

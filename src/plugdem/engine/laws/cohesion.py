@@ -38,7 +38,8 @@ F = −k A while the spheres overlap, k the cohesion energy density (J/m³) and 
 the area of the circle in which the two spheres intersect, a_g² = R_i² − x², with
 x = (d² + R_i² − R_j²) / (2 d) (d the centre distance). Nothing once they separate.
 
-Each function is a small inlined kernel called by the pair and the wall loops alike.
+Each function is a small inlined kernel; the pair and the wall loops call the same
+ones (:func:`cohesion_normal_terms` in contact, :func:`jkr_gap_force` across a gap).
 """
 
 from __future__ import annotations
@@ -46,6 +47,8 @@ from __future__ import annotations
 import math
 
 from numba import njit
+
+from plugdem.engine.laws.hertz_mindlin import hertz_contact_radius, hertz_elastic_force
 
 #: cohesion model codes (column ``P_COH_MODEL`` of the pair table)
 COH_NONE, COH_JKR, COH_SJKR = 0, 1, 2
@@ -130,3 +133,32 @@ def cap_area(delta, r):
     if delta <= 0.0:
         return 0.0
     return math.pi * delta * (2.0 * r - delta)
+
+
+@njit(cache=True, inline="always")
+def jkr_gap_force(delta, r_star, e_star, gamma):
+    """JKR force F(a(δ)) (N, < 0: attraction) across a gap (δ ≤ 0, within the cut-off
+    δ_c ≤ δ): nothing else acts there (no damping, no tangential force)."""
+    return jkr_force(jkr_contact_radius(delta, r_star, e_star, gamma), r_star, e_star, gamma)
+
+
+@njit(cache=True, inline="always")
+def cohesion_normal_terms(model, delta, r_star, e_star, param, dist, r_i, r_j, wall):
+    """(f_add, f_bound) of a touching contact (δ > 0) for Hertz-Mindlin (N).
+
+    ``f_add`` is what the cohesion law adds to the elastic Hertz force: JKR F(a(δ)) −
+    (4/3) E* √(R* δ) δ, SJKR −k A; ``f_bound`` the normal force that bounds friction and
+    scales rolling resistance: JKR's repulsive part 4E*a³/(3R*), else −1 (F_ne).
+    ``model`` a code ``COH_*``, ``param`` its γ (J/m²) or k (J/m³); A the area of the
+    circle in which the spheres intersect (``dist`` the centre distance, radii r_i, r_j,
+    m), or with ``wall`` the cap area π(2 r_i δ − δ²) of a sphere on a wall.
+    """
+    if model == COH_JKR:
+        a = jkr_contact_radius(delta, r_star, e_star, param)
+        f_add = (jkr_force(a, r_star, e_star, param)
+                 - hertz_elastic_force(e_star, hertz_contact_radius(r_star, delta), delta))
+        return f_add, jkr_repulsive_part(a, r_star, e_star)
+    if model == COH_SJKR:
+        area = cap_area(delta, r_i) if wall else intersection_area(dist, r_i, r_j)
+        return -param * area, -1.0
+    return 0.0, -1.0
