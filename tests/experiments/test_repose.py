@@ -232,3 +232,23 @@ def test_the_fill_settles_without_cohesion_and_the_run_applies_it(monkeypatch):
     assert seen[0] == seen[1]
     assert "surface_energy" not in seen[1]["prep_interactions"]["substrate-substrate"]
     assert sticky["interactions"]["substrate-substrate"]["surface_energy"] == 0.01
+
+
+def test_a_ring_deposit_is_not_a_cone():
+    """A cohesive plug falling out of a wide funnel left a ring 10 mm high around a 5 mm
+    centre, which read as 0.7 deg +- 4.9 deg (24 Dec run); it must be refused."""
+    import numpy as np
+
+    from plugdem.experiments.repose import ReposeMeasurementError
+
+    cols = []
+    for gx in np.arange(-40, 41) * 1e-3:
+        for gy in np.arange(-40, 41) * 1e-3:
+            rr = np.hypot(gx, gy)
+            if rr > 0.036:
+                continue
+            top = 0.0035 + 0.007 * np.exp(-((rr - 0.012) / 0.003) ** 2) - 0.15 * max(rr - 0.016, 0)
+            cols += [(gx, gy, z) for z in np.arange(0.5e-3, top - 0.5e-3 + 1e-12, 1e-3)]
+    x = np.array(cols)
+    with pytest.raises(ReposeMeasurementError, match="ring or crater"):
+        _funnel()._measure(x, np.full(len(x), 0.5e-3), 0, _Sim(), REST)

@@ -87,6 +87,22 @@ _FUNNEL_MARGIN_M = 1e-3
 #: a sector whose surface rises outwards by more than this is a crater, not a flank
 #: (a flat spread measures 0 ± a few degrees)
 _NEGATIVE_SECTOR_DEG = 5.0
+#: a surface higher than the apex by more than this many mean diameters is not a cone
+_RING_TOLERANCE_D = 1.0
+
+
+def _highest_off_axis(angle) -> tuple[float, float]:
+    """The highest surface point of any sector's profile and its radius (m)."""
+    best, where = -np.inf, 0.0
+    for prof in angle.profiles:
+        z = np.asarray(prof["z"], dtype=float)
+        if z.size and np.any(np.isfinite(z)):
+            k = int(np.nanargmax(z))
+            if z[k] > best:
+                best, where = float(z[k]), float(np.asarray(prof["r"])[k])
+    return best, where
+
+
 #: interaction fields of the cohesion laws, left out while the funnel or tube is filled
 _COHESION_KEYS = ("surface_energy", "cohesion_energy_density")
 
@@ -435,6 +451,15 @@ class Repose(Experiment):
                     f"repose: no cone: angle {angle.angle_deg:.1f} deg, sectors "
                     f"{min(sectors):.1f} to {max(sectors):.1f} deg (the mean must be in "
                     f"[0, 90), no sector below -{_NEGATIVE_SECTOR_DEG:g} deg)")
+            # a cone is highest at its axis: a surface standing higher off the axis is a
+            # ring or a crater (a cohesive plug falling out of the funnel leaves one)
+            d_mean = 2.0 * float(np.mean(r))
+            z_off, r_off = _highest_off_axis(angle)
+            if z_off > angle.height_m + _RING_TOLERANCE_D * d_mean:
+                raise ReposeMeasurementError(
+                    f"repose: no cone: the surface stands {z_off * 1e3:.1f} mm high at "
+                    f"{r_off * 1e3:.1f} mm from the axis, above the apex "
+                    f"({angle.height_m * 1e3:.1f} mm): a ring or crater, not a pile")
             if angle.std_deg > self.max_sector_sd_deg:
                 raise ReposeMeasurementError(
                     f"repose: no cone: the sectors spread {angle.std_deg:.1f} deg (sd) "
