@@ -66,6 +66,8 @@ def test_result_records_the_pile_and_its_inputs(piles):
     (dict(n_particles=-5), "n_particles"),
     (dict(rolling_model="sticky"), "rolling model"),
     (dict(rest_ke_ratio=0.0), "rest_ke_ratio"),
+    (dict(funnel_lift_speed=0.0), "funnel_lift_speed"),
+    (dict(method="lifting_cylinder", funnel_lift_speed=0.05), "funnel_lift_speed"),
 ])
 def test_bad_settings(kw, word):
     with pytest.raises(ValueError, match=word):
@@ -252,3 +254,19 @@ def test_a_ring_deposit_is_not_a_cone():
     x = np.array(cols)
     with pytest.raises(ReposeMeasurementError, match="ring or crater"):
         _funnel()._measure(x, np.full(len(x), 0.5e-3), 0, _Sim(), REST)
+
+
+def test_the_surface_change_of_the_shape_criterion():
+    import numpy as np
+
+    from plugdem.experiments.repose import _surface_change, _surface_map
+
+    x, r = _cone(35.0)
+    a = _surface_map(x, r, 1e-3)
+    assert _surface_change(a, a) == 0.0
+    lifted = x.copy()
+    lifted[:, 2] += 1e-4
+    assert _surface_change(a, _surface_map(lifted, r, 1e-3)) == pytest.approx(1e-4)
+    # a square that empties counts its whole height
+    b = _surface_map(x[x[:, 0] < 0.01], r[x[:, 0] < 0.01], 1e-3)
+    assert _surface_change(a, b) > 0.0

@@ -11,8 +11,9 @@
 
 Rest: the pile is at rest when its kinetic energy / (Σ m g d̄) < ``rest_ke_ratio``
 (checked every 5 ms after 0.1 s), or when its shape has stopped changing — the
-measured angle within ``shape_tolerance_deg`` and the apex height within 0.2 mm over
-the last ``shape_window_s``, with the kinetic-energy ratio below
+surface (the highest sphere top in each plan-view square one mean diameter wide) moved
+on average by less than ``shape_tolerance_d`` mean diameters over the last
+``shape_window_s``, with the kinetic-energy ratio below
 ``shape_ke_ratio`` (a few spheres may still roll on the tray). A pile that is not at
 rest by ``max_rest_time_s`` is not measured: :class:`ReposeMeasurementError` (the quick
 configuration, a smoke test, may set ``require_rest=False``: its angle is then
@@ -91,6 +92,32 @@ _NEGATIVE_SECTOR_DEG = 5.0
 _RING_TOLERANCE_D = 1.0
 
 
+def _surface_map(x, r, bin_width: float) -> dict:
+    """The pile's surface: the highest sphere top in each plan-view square of side
+    ``bin_width`` (key: the square's integer coordinates)."""
+    if len(r) == 0:
+        return {"keys": np.zeros(0, dtype=np.int64), "top": np.zeros(0)}
+    ij = np.floor(x[:, :2] / bin_width).astype(np.int64)
+    keys = (ij[:, 0] + 2**20) * 2**21 + (ij[:, 1] + 2**20)
+    uniq, inv = np.unique(keys, return_inverse=True)
+    top = np.full(len(uniq), -np.inf)
+    np.maximum.at(top, inv, x[:, 2] + r)
+    return {"keys": uniq, "top": top}
+
+
+def _surface_change(a: dict, b: dict) -> float:
+    """Mean absolute change of the surface height (m) over the squares both maps hold
+    (a square that filled or emptied counts as a change of its whole height)."""
+    both, ia, ib = np.intersect1d(a["keys"], b["keys"], return_indices=True)
+    only_a = np.setdiff1d(a["keys"], both, assume_unique=True)
+    only_b = np.setdiff1d(b["keys"], both, assume_unique=True)
+    dz = np.abs(a["top"][ia] - b["top"][ib])
+    lost = a["top"][np.isin(a["keys"], only_a)]
+    new = b["top"][np.isin(b["keys"], only_b)]
+    n = len(dz) + len(lost) + len(new)
+    return float((dz.sum() + np.abs(lost).sum() + np.abs(new).sum()) / n) if n else 0.0
+
+
 def _highest_off_axis(angle) -> tuple[float, float]:
     """The highest surface point of any sector's profile and its radius (m)."""
     best, where = -np.inf, 0.0
@@ -157,7 +184,8 @@ class Repose(Experiment):
                  drop_height: float | None = None, tray_diameter: float | None = None,
                  size_scale: float | None = None, rest_ke_ratio: float | None = None,
                  max_rest_time_s: float | None = None, require_rest: bool | None = None,
-                 shape_tolerance_deg: float = 0.3, shape_window_s: float = 0.3,
+                 funnel_lift_speed: float | None = None,
+                 shape_tolerance_d: float = 0.05, shape_window_s: float = 0.3,
                  shape_ke_ratio: float = 1e-4, max_left_in_funnel: float = 0.02,
                  min_particles_on_tray: int = 300, max_sector_sd_deg: float = 12.0,
                  n_sectors: int = 8, flank=(0.2, 0.8), **kw):
@@ -193,7 +221,7 @@ class Repose(Experiment):
         self.max_rest_time_s = float(max_rest_time_s)
         self.require_rest = (not self.quick) if require_rest is None else bool(require_rest)
         for name, val, ok, allowed in (
-                ("shape_tolerance_deg", shape_tolerance_deg, shape_tolerance_deg > 0, "> 0"),
+                ("shape_tolerance_d", shape_tolerance_d, shape_tolerance_d > 0, "> 0"),
                 ("shape_window_s", shape_window_s, shape_window_s > 0, "> 0"),
                 ("shape_ke_ratio", shape_ke_ratio, shape_ke_ratio > 0, "> 0"),
                 ("max_left_in_funnel", max_left_in_funnel, 0 <= max_left_in_funnel < 1,
@@ -203,7 +231,7 @@ class Repose(Experiment):
                 ("max_sector_sd_deg", max_sector_sd_deg, max_sector_sd_deg > 0, "> 0")):
             if not ok:
                 raise ValueError(f"repose: {name} must be {allowed}, got {val!r}")
-        self.shape_tolerance_deg = float(shape_tolerance_deg)
+        self.shape_tolerance_d = float(shape_tolerance_d)
         self.shape_window_s = float(shape_window_s)
         self.shape_ke_ratio = float(shape_ke_ratio)
         self.max_left_in_funnel = float(max_left_in_funnel)
@@ -211,6 +239,13 @@ class Repose(Experiment):
         self.max_sector_sd_deg = float(max_sector_sd_deg)
         self.n_sectors = int(n_sectors)
         self.flank = tuple(float(f) for f in flank)
+        if funnel_lift_speed is not None:
+            if method != "funnel":
+                raise ValueError("repose: funnel_lift_speed applies to method 'funnel' only")
+            if not 0 < funnel_lift_speed <= 1.0:
+                raise ValueError(f"repose: funnel_lift_speed must be in (0, 1] m/s, got "
+                                 f"{funnel_lift_speed!r}")
+        self.funnel_lift_speed = None if funnel_lift_speed is None else float(funnel_lift_speed)
         if method == "funnel":
             self._check_outlet()
 
@@ -320,8 +355,19 @@ class Repose(Experiment):
                 inter = inter.model_copy(update={"rolling_model": self.rolling_model})
             sim.set_interaction(pair, inter)
         t_start = sim.time
+        self._funnel_present = self.method == "funnel"
         if self.method == "funnel":
             sim.remove_wall("gate")
+            if self.funnel_lift_speed:
+                # a lifting funnel: it rises while the substrate runs out, so a cohesive
+                # charge slumps out of it instead of arching or falling as one plug
+                v = self.funnel_lift_speed
+                top = float((sim.particles.positions[:, 2] + sim.particles.radii).max())
+                lift = top - self.geometry["drop_height"] + 0.003
+                sim.set_motion("funnel", Translate((0, 0, v), distance=lift))
+                sim.run(duration=lift / v, progress=self.progress)
+                sim.remove_wall("funnel")
+                self._funnel_present = False
         else:
             top = float((sim.particles.positions[:, 2] + sim.particles.radii).max())
             lift = top + 0.003
@@ -361,8 +407,10 @@ class Repose(Experiment):
     def _pile(self, sim):
         """The spheres on the tray (positions, radii) and the number left in the funnel."""
         p = sim.particles
-        in_funnel = p.positions[:, 2] >= (self.geometry.get("drop_height", 1.0)
-                                          - _FUNNEL_MARGIN_M)
+        if self.method != "funnel" or not self._funnel_present:
+            in_funnel = np.zeros(len(p.radii), dtype=bool)  # no funnel: all on the tray
+        else:
+            in_funnel = p.positions[:, 2] >= (self.geometry["drop_height"] - _FUNNEL_MARGIN_M)
         on_tray = ~in_funnel
         return p.positions[on_tray], p.radii[on_tray], int(in_funnel.sum())
 
@@ -380,7 +428,8 @@ class Repose(Experiment):
         shape_every_s = 0.05
         window = max(2, int(round(self.shape_window_s / shape_every_s)) + 1)
         state = {"ratio": float("inf"), "criterion": None, "next_shape": t0 + 0.1,
-                 "shapes": []}
+                 "shapes": [], "surface_change_d": None}
+        bin_width = 2.0 * float(np.mean(sim.particles.radii))
 
         def at_rest(s) -> bool:
             state["ratio"] = s.kinetic_energy() / scale
@@ -392,18 +441,15 @@ class Repose(Experiment):
             if s.time + 1e-12 >= state["next_shape"]:
                 state["next_shape"] += shape_every_s
                 x, r, _ = self._pile(s)
-                try:
-                    a = self._angle(x, r)
-                    state["shapes"].append((a.angle_deg, a.height_m))
-                except ValueError:
-                    state["shapes"].append((float("nan"), float("nan")))
-                last = np.array(state["shapes"][-window:])
-                if (len(last) == window and state["ratio"] < self.shape_ke_ratio
-                        and np.all(np.isfinite(last))
-                        and np.ptp(last[:, 0]) < self.shape_tolerance_deg
-                        and np.ptp(last[:, 1]) < 2e-4):
-                    state["criterion"] = "shape"
-                    return True
+                state["shapes"].append(_surface_map(x, r, bin_width))
+                if len(state["shapes"]) > window:
+                    state["shapes"].pop(0)
+                if len(state["shapes"]) == window and state["ratio"] < self.shape_ke_ratio:
+                    change = _surface_change(state["shapes"][0], state["shapes"][-1])
+                    state["surface_change_d"] = change / bin_width
+                    if change < self.shape_tolerance_d * bin_width:
+                        state["criterion"] = "shape"
+                        return True
             return False
 
         sim.run(duration=self.max_rest_time_s, until=at_rest,
@@ -414,8 +460,9 @@ class Repose(Experiment):
                 "wall_time_s": _time.perf_counter() - w0, "ke_ratio": ratio,
                 "ke_ratio_target": self.rest_ke_ratio,
                 "shape_ke_ratio": self.shape_ke_ratio,
-                "shape_tolerance_deg": self.shape_tolerance_deg,
-                "shape_window_s": self.shape_window_s}
+                "shape_tolerance_d": self.shape_tolerance_d,
+                "shape_window_s": self.shape_window_s,
+                "surface_change_d": state["surface_change_d"]}
 
     def _measure(self, x, r, n_funnel: int, sim, rest: dict):
         """The angle, and the checks that it measures a pile at rest (raise
