@@ -65,8 +65,8 @@ from plugdem.presets import (
 
 RECIPE_VERSION = 3  # bump when the preparation changes: cached specimens are then rebuilt
 
-STANDARD = {"funnel": dict(n_particles=20000, funnel_top_diameter=0.06,
-                           funnel_outlet_diameter=0.012, funnel_height=0.04, drop_height=0.03,
+STANDARD = {"funnel": dict(n_particles=20000, funnel_top_diameter=0.07,
+                           funnel_outlet_diameter=0.024, funnel_height=0.04, drop_height=0.03,
                            tray_diameter=0.16),
             "lifting_cylinder": dict(n_particles=20000, cylinder_radius=0.015,
                                      lift_speed=0.05, tray_diameter=0.16)}
