@@ -125,7 +125,7 @@ def test_wrong_settings_or_parameter_are_input_errors(tmp_path):
     base["settings"] = {}
     base["fixed"] = {"y.q": 1.0}
     # a wrong parameter path is refused when the plan is checked, before any run
-    with pytest.raises(PlanError, match=r"fixed\.y\.q: no table 'y'"):
+    with pytest.raises(PlanError, match=r"fixed\.y\.q: no parameter table 'y'"):
         plan([base])
 
 
