@@ -37,14 +37,9 @@ def test_the_contract_catches_an_upward_import(tmp_path):
 
 
 # ---- import cycles ----------------------------------------------------------------------
-# Circles allowed for now, each a set of modules that may form one strongly connected
-# component. ONLY the checkpoint's: plugdem.io.checkpoint imports Simulation (whose
-# save/load import the checkpoint back), and `plugdem` for its version, whose
-# __init__ re-exports Simulation. Issue 13 gives the checkpoint a public
-# Simulation.state() / from_state() (another engineer's part); remove the entry then.
-ALLOWED_CYCLES = [
-    {"plugdem.engine.simulation", "plugdem.io.checkpoint", "plugdem"},
-]
+# None is allowed. (The last, engine.simulation <-> io.checkpoint, went when the
+# checkpoint became file I/O of Simulation.state() / from_state(): only Simulation's
+# save/load import it, and it imports nothing of plugdem.)
 
 
 def import_cycles(graph) -> list[list[str]]:
@@ -102,7 +97,7 @@ def test_no_import_cycles_between_plugdem_modules():
     import grimp
 
     graph = grimp.build_graph("plugdem", exclude_type_checking_imports=True, cache_dir=None)
-    bad = [c for c in import_cycles(graph) if not any(set(c) <= ok for ok in ALLOWED_CYCLES)]
+    bad = import_cycles(graph)
     assert not bad, "import cycles:\n" + "\n\n".join("\n".join(_edges(graph, c)) for c in bad)
 
 

@@ -15,9 +15,11 @@ Example:
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
 import os
+import pickle
 import sys
 import tempfile
 import time as _time
@@ -85,6 +87,11 @@ _BOND_INPLACE = ("state", "status")
 # the simulation's own attributes a chunk may change (kept by a snapshot)
 _SIM_STATE = ("step_count", "rebuild_count", "_lists_valid", "_map_to_list", "_x_ref",
               "_blocks", "_lo", "_hi", "removed_ids", "domain_growths")
+# the scalar attributes a state (a checkpoint) holds as they are
+_STATE_SCALARS = ("_dt_user", "_dt", "_skin_user", "max_speed", "threads", "on_escape",
+                  "wall_record_every", "failure_dir", "step_count", "_time0", "rebuild_count",
+                  "_prepared", "_lists_valid", "_walls_dirty", "local_damping",
+                  "domain_growths", "max_domain_growth")
 _INPLACE = tuple([("particles", k) for k in _PARTICLE_INPLACE] + [("lists", k) for k in
                  _LIST_INPLACE] + [("bonds", k) for k in _BOND_INPLACE])
 _failure_counter = itertools.count()
@@ -1235,17 +1242,165 @@ class Simulation:
         self._id_order_cache = None
 
     # ------------------------------------------------------------------ checkpoints, output
+    def state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """The whole simulation as plain data, ``(config, arrays)``: what a checkpoint holds.
+
+        ``config`` is JSON-able (lists, dicts, numbers, strings; NumPy scalars where a
+        setting is one): the materials, interactions, bond specs, options, gravity, the
+        domain, the simulation's scalars (time step, step count, flags...), each wall's
+        name, kind and motion bookkeeping, the bond set's counters and breaks, the bond
+        formation schedule and the random generator's state. ``arrays`` holds every
+        particle array (``particles/…``), the neighbour lists with their contact and
+        bond history (``lists/…``), each wall's pose, primitives, recorded history and
+        pickled motion (``walls/{k}/…``), the bonds (``bonds/…``), and ``x_ref`` /
+        ``map_to_list`` when the lists have them. Both are copies: the simulation may run
+        on. :meth:`from_state` rebuilds a simulation that continues bit for bit;
+        :mod:`plugdem.io.checkpoint` writes them to a file.
+        """
+        arrays: dict[str, np.ndarray] = {}
+        config = {
+            "materials": [m.model_dump() for m in self.materials],
+            "interactions": [[a, b, i.model_dump()] for (a, b), i in self.interactions.items()],
+            "options": self.options.model_dump(),
+            "gravity": self.gravity.tolist(),
+            "domain_user": None if self._domain_user is None else [v.tolist() for v in
+                                                                   self._domain_user],
+            "scalars": {k: getattr(self, k) for k in _STATE_SCALARS},
+            "removed_ids": list(map(int, self.removed_ids)),
+            "next_id": int(self._state.next_id),
+            "walls": [],
+            "has_x_ref": hasattr(self, "_x_ref"),
+            "has_map": self._map_to_list is not None,
+            "skin": getattr(self, "_skin", None),
+            "lo": self._lo.tolist() if hasattr(self, "_lo") else None,
+            "hi": self._hi.tolist() if hasattr(self, "_hi") else None,
+            "domain0": None if self._domain0 is None else self._domain0.tolist(),
+            "bonds": self._bonds.config(),
+            "bond_specs": [[a, b, sp.model_dump()] for (a, b), sp in self.bond_specs.items()],
+            "bond_time": self._bond_time,
+            "bond_pairs": self._bond_pairs,
+            "bond_every": self._bond_every,
+            "bond_until": self._bond_until,
+        }
+        for name, arr in self._state.arrays().items():
+            arrays[f"particles/{name}"] = arr
+        for name, arr in self._lists.items():
+            arrays[f"lists/{name}"] = arr
+        if hasattr(self, "_x_ref"):
+            arrays["x_ref"] = self._x_ref
+        if self._map_to_list is not None:
+            arrays["map_to_list"] = self._map_to_list
+        for k, w in enumerate(self._wall_list):
+            cfg = {"name": w.name, "material": w.material, "kind": w.kind, "motion": None,
+                   "history_len": len(w._history["time"]),
+                   "motion_applied": w.motion is not None and w._motion_applied is w.motion,
+                   "motion_step": w._motion_step}
+            for field in ("prim_types", "prim_ref", "center_ref", "center", "rotation",
+                          "velocity", "angular_velocity", "force", "torque"):
+                arrays[f"walls/{k}/{field}"] = np.asarray(getattr(w, field))
+            if w.mesh_faces is not None:
+                arrays[f"walls/{k}/mesh_faces"] = w.mesh_faces
+                arrays[f"walls/{k}/mesh_vertices_ref"] = w.mesh_vertices_ref
+            for hk, hv in w._history.items():
+                arrays[f"walls/{k}/history/{hk}"] = np.asarray(hv)
+            if w.motion is not None:
+                try:
+                    arrays[f"walls/{k}/motion"] = np.frombuffer(pickle.dumps(w.motion),
+                                                                dtype=np.uint8)
+                    cfg["motion"] = "pickle"
+                except Exception as exc:  # a lambda in a FunctionMotion, say
+                    warnings.warn(f"checkpoint: the motion of wall {w.name!r} cannot be saved "
+                                  f"({exc}); re-attach it after loading", stacklevel=3)
+            config["walls"].append(cfg)
+        for name, arr in self._bonds.arrays().items():
+            arrays[f"bonds/{name}"] = arr
+        if self.rng is not None:
+            config["rng_state"] = self.rng.bit_generator.state
+        return copy.deepcopy(config), {k: np.array(v) for k, v in arrays.items()}
+
+    @classmethod
+    def from_state(cls, config: Mapping, arrays: Mapping[str, np.ndarray]) -> Simulation:
+        """The simulation of a :meth:`state` (in its current layout; a checkpoint of an
+        earlier one is brought up to it by :mod:`plugdem.io.checkpoint`). It continues bit
+        for bit as the one whose state it is; the inputs are copied, not kept."""
+        config = copy.deepcopy(dict(config))
+        arrays = {k: np.array(v) for k, v in arrays.items()}
+        materials = [Material(**m) for m in config["materials"]]
+        interactions = {(a, b): Interaction(**i) for a, b, i in config["interactions"]}
+        dom = config["domain_user"]
+        specs = {(a, b): BondSpec(**sp) for a, b, sp in config["bond_specs"]}
+        sim = cls(materials, interactions, gravity=config["gravity"], bonds=specs,
+                  options=ContactOptions(**config["options"]),
+                  domain=None if dom is None else (np.array(dom[0]), np.array(dom[1])))
+        for k, v in config["scalars"].items():
+            setattr(sim, k, v)
+        sim.removed_ids = list(config["removed_ids"])
+
+        def group(prefix: str) -> dict[str, np.ndarray]:
+            return {k.split("/", 1)[1]: v for k, v in arrays.items() if k.startswith(prefix)}
+
+        sim._state.load_arrays(group("particles/"), config["next_id"])
+        sim._lists = group("lists/")
+        if config["has_x_ref"]:
+            sim._x_ref = arrays["x_ref"]
+        sim._map_to_list = arrays["map_to_list"] if config["has_map"] else None
+        if config["skin"] is not None:
+            sim._skin = config["skin"]
+        if config["lo"] is not None:
+            sim._lo, sim._hi = np.array(config["lo"]), np.array(config["hi"])
+            if dom is None:  # the default domain; None: it has not grown yet
+                d0 = config["domain0"]
+                sim._domain0 = np.array(d0) if d0 is not None else sim._hi - sim._lo
+        for k, cfg in enumerate(config["walls"]):
+            g = lambda f, k=k: arrays[f"walls/{k}/{f}"]  # noqa: E731
+            w = Wall(cfg["name"], cfg["material"], cfg["kind"], g("prim_types"), g("prim_ref"),
+                     g("center_ref"))
+            for field in ("center", "rotation", "velocity", "angular_velocity", "force",
+                          "torque"):
+                setattr(w, field, np.array(g(field)))
+            if f"walls/{k}/mesh_faces" in arrays:
+                w.mesh_faces = np.array(g("mesh_faces"))
+                w.mesh_vertices_ref = np.array(g("mesh_vertices_ref"))
+            for hk in w._history:
+                arr = arrays[f"walls/{k}/history/{hk}"]
+                w._history[hk] = [a.copy() if isinstance(a, np.ndarray) else a for a in arr] \
+                    if cfg["history_len"] else []
+                if hk in ("time", "rotation_angle"):
+                    w._history[hk] = [float(a) for a in arr]
+            if cfg["motion"] == "pickle":
+                w.motion = pickle.loads(arrays[f"walls/{k}/motion"].tobytes())
+                if cfg["motion_applied"]:
+                    # already updated for the current interval: next update at its step
+                    w._motion_applied = w.motion
+                w._motion_step = cfg["motion_step"]
+            sim.walls[w.name] = w
+            sim._wall_list.append(w)
+        sim._bonds = BondSet.from_saved(config["bonds"], group("bonds/"))
+        sim._bond_time = config["bond_time"]
+        pairs = config["bond_pairs"]
+        sim._bond_pairs = None if pairs is None else [tuple(p) for p in pairs]
+        sim._bond_every = config["bond_every"]
+        sim._bond_until = config["bond_until"]
+        if config.get("rng_state") is not None:
+            sim.rng = np.random.default_rng()
+            sim.rng.bit_generator.state = config["rng_state"]
+        nb = (len(sim._state) + 63) // 64
+        sim._blocks = (np.zeros(nb), np.zeros(nb, dtype=np.int64), np.zeros(nb, dtype=np.int64))
+        sim._id_order_cache = None
+        return sim
+
     def save(self, path) -> str:
         """Write a checkpoint (atomic); ``Simulation.load(path)`` restarts it bit for bit."""
-        from plugdem.io.checkpoint import save_checkpoint
+        from plugdem.io.checkpoint import write_checkpoint
 
-        return str(save_checkpoint(self, path))
+        return str(write_checkpoint(path, *self.state()))
 
     @staticmethod
     def load(path) -> Simulation:
-        from plugdem.io.checkpoint import load_checkpoint
+        """The simulation saved by :meth:`save` in ``path`` (earlier layouts included)."""
+        from plugdem.io.checkpoint import read_checkpoint
 
-        return load_checkpoint(path)
+        return Simulation.from_state(*read_checkpoint(path))
 
     def write_vtk(self, series, fields: Mapping[str, np.ndarray] | None = None) -> None:
         """Write one frame (particles, walls, bonds) to a ``plugdem.io.vtk.VTKSeries``."""
