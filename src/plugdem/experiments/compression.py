@@ -64,6 +64,7 @@ from plugdem.experiments.base import (
     setting_threads,
     wall_material,
 )
+from plugdem.experiments.figures import draw_bond_breaks
 from plugdem.experiments.yield_point import METHODS, find_yield, plot_yield
 from plugdem.geometry.mesh import rotation_matrix
 from plugdem.presets import Preset, as_preset, expand_aliases, simulation_from
@@ -319,9 +320,8 @@ def _plot_breaks(t, broken, bonds0, path) -> str:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.5, 3.4), dpi=120)
-    ax.plot(np.asarray(t) * 1e3, broken, "-", color="C3")
+    draw_bond_breaks(ax, np.asarray(t) * 1e3, broken, bonds_initial=bonds0)
     ax.set_xlabel("time since loading began (ms)")
-    ax.set_ylabel(f"bonds broken (of {bonds0})")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path)

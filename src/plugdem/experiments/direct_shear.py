@@ -77,7 +77,11 @@ from plugdem.experiments.base import (
     setting_threads,
     wall_material,
 )
-from plugdem.experiments.mohr_coulomb import fit_mohr_coulomb, table3_measured
+from plugdem.experiments.mohr_coulomb import (
+    MohrCoulombPoints,
+    draw_mohr_coulomb,
+    fit_mohr_coulomb,
+)
 from plugdem.experiments.slide import (
     apply_run_parameters,
     bond_by_contact_radius,
@@ -691,21 +695,10 @@ class DirectShear(Experiment):
         a1.set_ylabel("shear stress τ (kPa)")
         a1.set_title("Shear stress vs displacement (thin: raw, thick: smoothed)")
         a1.legend(fontsize=8)
-        sig, pk = cv["normal_stress_kpa"], cv["peak_shear_stress_kpa"]
         fit = result.info["mohr_coulomb"]
-        xs = np.linspace(0, max(sig.max(), 200) * 1.05, 50)
-        a2.plot(sig, pk, "o", color="C0", label="simulated peaks")
-        a2.plot(xs, fit["cohesion_pa"] / 1e3 + fit["slope"] * xs, color="C0",
-                label=f"fit: φ = {fit['friction_angle_deg']:.2f}°, "
-                      f"c = {fit['cohesion_pa'] / 1e3:.2f} kPa, R² = {fit['r2']:.3f}")
-        ms, mt = table3_measured()
-        a2.plot(ms / 1e3, mt / 1e3, "s", color="0.5", mfc="none",
-                label="measured (study, Table 3)")
-        a2.set_xlabel("normal stress σ_n (kPa)")
-        a2.set_ylabel("peak shear stress τ (kPa)")
-        a2.set_xlim(left=0)
-        a2.set_ylim(bottom=0)
-        a2.set_title("Mohr–Coulomb line")
+        draw_mohr_coulomb(a2, [MohrCoulombPoints(
+            cv["normal_stress_kpa"], cv["peak_shear_stress_kpa"], "simulated",
+            fit["friction_angle_deg"], fit["cohesion_pa"] / 1e3, fit["r2"])])
         a2.legend(fontsize=8)
         fig.tight_layout()
         os.makedirs(os.path.dirname(path), exist_ok=True)

@@ -50,6 +50,7 @@ from plugdem.experiments.base import (
     setting_threads,
     wall_material,
 )
+from plugdem.experiments.figures import draw_bond_breaks
 from plugdem.presets import as_preset, simulation_from
 
 ORIENTATIONS = ("upright", "inverted")
@@ -259,10 +260,8 @@ def _plot(curves, n0, path, h) -> str:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.8, 3.6), dpi=120)
-    ax.plot(curves["time_s"] * 1e3, curves["bonds_broken"], "-", color="C3",
-            label="bonds broken")
+    draw_bond_breaks(ax, curves["time_s"] * 1e3, curves["bonds_broken"], bonds_initial=n0)
     ax.set_xlabel("time after release just above the plate (ms)")
-    ax.set_ylabel(f"bonds broken (of {n0})")
     ax2 = ax.twinx()
     if len(curves["plate_time_s"]):
         ax2.plot(curves["plate_time_s"] * 1e3, curves["plate_force_n"], "-", color="0.6",

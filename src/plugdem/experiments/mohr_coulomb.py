@@ -19,11 +19,12 @@ line's intercept on the σ axis,
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from plugdem.paper import table_rows
+from plugdem.paper import STUDY_COHESION_KPA, STUDY_PHI_DEG, table_rows
 
 
 @dataclass(frozen=True)
@@ -91,3 +92,53 @@ def table3_measured() -> tuple[np.ndarray, np.ndarray]:
     sigma = np.array([float(r["normal_stress_kPa"]) for r in rows]) * 1e3
     tau = np.array([float(r["shear_strength_kPa"]) for r in rows]) * 1e3
     return sigma, tau
+
+
+@dataclass(frozen=True)
+class MohrCoulombPoints:
+    """One run's direct-shear peaks (kPa) and, where fitted, its line τ = c + σ tan φ:
+    what :func:`draw_mohr_coulomb` draws. ``r2`` is shown in the label where given."""
+
+    normal_stress_kpa: np.ndarray
+    peak_shear_stress_kpa: np.ndarray
+    label: str = "simulated"
+    friction_angle_deg: float | None = None
+    cohesion_kpa: float | None = None
+    r2: float | None = None
+
+
+def draw_mohr_coulomb(ax, runs: Sequence[MohrCoulombPoints], *,
+                      colors: Sequence[str] = tuple(f"C{i}" for i in range(10)),
+                      study_color: str = "0.5") -> None:
+    """The Mohr–Coulomb figure on ``ax``: each run's peak shear stresses against normal
+    stress (dots) and its fitted line, beside the study's measurements (Table 3, open
+    squares) and its published line τ = c + σ tan φ (dashed; c = 11.59 kPa, φ = 23.89°).
+    σ from 0 to 1.08 × max(largest σ, 200 kPa); kPa on both axes. The caller adds the
+    legend (and picks the colours: the report passes its ``report.style`` palette)."""
+    s_max = max([200.0, *(float(np.max(r.normal_stress_kpa)) for r in runs)]) * 1.08
+    grid = np.linspace(0, s_max, 50)
+    for c, r in zip(colors, runs, strict=False):
+        ax.plot(r.normal_stress_kpa, r.peak_shear_stress_kpa, "o", color=c, ms=7,
+                label=f"{r.label}: peaks")
+        phi, coh = r.friction_angle_deg, r.cohesion_kpa
+        if phi is not None and coh is not None:
+            fit = f"{r.label}: φ = {phi:.2f}°, c = {coh:.2f} kPa"
+            if r.r2 is not None:
+                fit += f", R² = {r.r2:.3f}"
+            ax.plot(grid, coh + grid * math.tan(math.radians(phi)), color=c, lw=1.3,
+                    label=fit)
+    try:
+        ms, mt = table3_measured()
+        ax.plot(ms / 1e3, mt / 1e3, "s", mfc="none", mec=study_color, mew=1.5, ms=7,
+                label="study: measured (Table 3)")
+    except (OSError, ValueError):
+        pass
+    # the study's published line (a least-squares fit of Table 3 gives it)
+    ax.plot(grid, STUDY_COHESION_KPA + grid * math.tan(math.radians(STUDY_PHI_DEG)),
+            color=study_color, ls="--",
+            label=f"study: φ = {STUDY_PHI_DEG:.2f}°, c = {STUDY_COHESION_KPA:.2f} kPa")
+    ax.set_xlim(0, s_max)
+    ax.set_ylim(0, None)
+    ax.set_xlabel("normal stress σ (kPa)")
+    ax.set_ylabel("shear strength τ (kPa)")
+    ax.set_title("Mohr–Coulomb failure envelope")

@@ -65,6 +65,7 @@ from plugdem.experiments.base import (
     setting_threads,
     wall_material,
 )
+from plugdem.experiments.figures import draw_bond_breaks
 from plugdem.presets import (
     as_preset,
     bond_specs_from,
@@ -309,8 +310,8 @@ def _plot(curves, n_bonds, path) -> str:
     ax.set_ylabel("force (N)")
     ax.set_xlim(left=min(0.0, float(d.min())))
     ax2 = ax.twinx()
-    ax2.plot(d, curves["bonds_broken"], "--", color="0.5", lw=1, label="bonds broken")
-    ax2.set_ylabel(f"bonds broken (of {n_bonds})")
+    draw_bond_breaks(ax2, d, curves["bonds_broken"], color="0.5", ls="--", lw=1,
+                     bonds_initial=n_bonds)
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper right")

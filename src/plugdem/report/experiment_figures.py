@@ -41,7 +41,6 @@ from typing import Any
 
 import numpy as np
 
-from plugdem.paper import STUDY_COHESION_KPA, STUDY_PHI_DEG
 from plugdem.report import style as S
 
 CurveRef = tuple[str, float]  # (declared curve name, multiply by to get the plotted unit)
@@ -458,37 +457,15 @@ def _mohr_coulomb(spec: MohrCoulombSpec, runs: list[RunCurves]):
     have = [r for r in runs if r.pick(spec.sigma) is not None and r.pick(spec.tau) is not None]
     if not have:
         return None
-    from plugdem.experiments.mohr_coulomb import table3_measured
+    from plugdem.experiments.mohr_coulomb import MohrCoulombPoints, draw_mohr_coulomb
 
     with S.styled():
         fig = S.figure(8.2, 4.4)
         ax = fig.add_subplot()
-        s_max = max(float(r.pick(spec.sigma).max()) for r in have)
-        s_max = max(s_max, 200.0) * 1.08
-        grid = np.linspace(0, s_max, 50)
-        for c, r in zip(S.SERIES, have, strict=False):
-            sig, tau = r.pick(spec.sigma), r.pick(spec.tau)
-            phi, coh = r.response(spec.phi), r.response(spec.cohesion)
-            text = f"{r.label}: peaks"
-            ax.plot(sig, tau, "o", color=c, ms=7, label=text)
-            if phi is not None and coh is not None:
-                ax.plot(grid, coh + grid * math.tan(math.radians(phi)), color=c, lw=1.3,
-                        label=f"{r.label}: φ = {phi:.2f}°, c = {coh:.2f} kPa")
-        try:
-            ms, mt = table3_measured()
-            ax.plot(ms / 1e3, mt / 1e3, "s", mfc="none", mec=S.TARGET, mew=1.5, ms=7,
-                    label="study: measured (Table 3)")
-        except (OSError, ValueError):
-            pass
-        # the study's published line (a least-squares fit of Table 3 gives it)
-        ax.plot(grid, STUDY_COHESION_KPA + grid * math.tan(math.radians(STUDY_PHI_DEG)),
-                color=S.TARGET, ls="--", label=f"study: φ = {STUDY_PHI_DEG:.2f}°, c = "
-                                               f"{STUDY_COHESION_KPA:.2f} kPa")
-        ax.set_xlim(0, s_max)
-        ax.set_ylim(0, None)
-        ax.set_xlabel("normal stress σ (kPa)")
-        ax.set_ylabel("shear strength τ (kPa)")
-        ax.set_title("Mohr–Coulomb failure envelope")
+        draw_mohr_coulomb(ax, [MohrCoulombPoints(r.pick(spec.sigma), r.pick(spec.tau), r.label,
+                                                 r.response(spec.phi),
+                                                 r.response(spec.cohesion)) for r in have],
+                          colors=S.SERIES, study_color=S.TARGET)
         fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", fontsize=8)
     return fig
 
@@ -632,24 +609,18 @@ def _bonds(spec: BondSpec, runs: list[RunCurves]):
         have.append((r, t, b, r.pick(spec.intact)))
     if not have:
         return None
-    t_max = max(float(np.nanmax(t)) for _, t, _, _ in have)
-    ms = t_max < 1.0
+    from plugdem.experiments.figures import draw_bond_breaks, time_unit
+
+    scale, unit = time_unit(max(float(np.nanmax(t)) for _, t, _, _ in have))
     with S.styled():
         fig = S.figure(7.4, 3.9)
         ax = fig.add_subplot()
         ax2 = None
         for c, (r, t, b, intact) in zip(S.SERIES, have, strict=False):
-            tt = t * 1e3 if ms else t
-            ax.step(tt, b, where="post", color=c, label=f"broken ({r.label})")
-            if intact is not None and len(intact) == len(t):
-                ax2 = ax2 or ax.twinx()
-                ax2.plot(tt, intact, color=c, ls=":", lw=1.1)
-        ax.set_xlabel("time (ms)" if ms else "time (s)")
-        ax.set_ylabel("broken bonds (cumulative)")
-        ax.set_ylim(bottom=0)
+            ax2 = draw_bond_breaks(ax, t * scale, b, color=c, label=f"broken ({r.label})",
+                                   intact=intact, intact_ax=ax2)
+        ax.set_xlabel(f"time ({unit})")
         if ax2 is not None:
-            ax2.set_ylabel("intact bonds (dotted)")
-            ax2.spines["right"].set_visible(True)
             ax.plot([], [], color=S.MUTED, ls=":", label="intact (right axis)")
         ax.set_title("Bond breakage")
         fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", fontsize=8)
