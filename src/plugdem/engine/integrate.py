@@ -18,12 +18,10 @@ from numba import njit, prange
 
 from plugdem.engine.forces import contact_pass, sum_wall_loads
 from plugdem.engine.laws.edem_standard import rolling_torque
+from plugdem.engine.state import FIX_ROTATION, FIX_TRANSLATION
 
 STATUS_DONE, STATUS_REBUILD, STATUS_NAN, STATUS_ESCAPE, STATUS_SPEED = 0, 1, 2, 3, 4
 BLOCK = 64
-
-FIX_TRANSLATION = np.uint8(1)
-FIX_ROTATION = np.uint8(2)
 
 
 def rayleigh_time(radius: float, density: float, shear_modulus: float, poisson: float) -> float:
@@ -82,7 +80,7 @@ def reduce_and_integrate(
             t[i, 1] = ty
             t[i, 2] = tz
             fl = flags[i]
-            if (fl & 1) == 0:
+            if (fl & FIX_TRANSLATION) == 0:
                 im = inv_m[i]
                 if local_damping > 0.0:
                     mi = 1.0 / im
@@ -96,7 +94,7 @@ def reduce_and_integrate(
                     v[i, 0] += ((fx + fext[i, 0]) * im + gx) * dt
                     v[i, 1] += ((fy + fext[i, 1]) * im + gy) * dt
                     v[i, 2] += ((fz + fext[i, 2]) * im + gz) * dt
-            if (fl & 2) == 0:
+            if (fl & FIX_ROTATION) == 0:
                 ii = inv_I[i] * dt
                 qx = tx + text[i, 0]
                 qy = ty + text[i, 1]

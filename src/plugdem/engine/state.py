@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+# bits of ParticleState.flags; plain ints, so the kernels of engine/integrate.py read
+# them as compile-time constants (as the literals 1 and 2 they replace)
 FIX_TRANSLATION = 1
 FIX_ROTATION = 2
 
