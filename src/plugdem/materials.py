@@ -2,7 +2,9 @@
 
 All quantities are SI (kg/m³, Pa, m, N/m³). Derived quantities (Young's modulus from the
 shear modulus, the damping ratio β from the restitution coefficient, bond cross-section
-properties) are computed here, once, and read by the engine.
+properties) are computed here, once, and read by the engine; the pair quantities E*, G*
+and β are those of :mod:`plugdem.engine.laws.effective` (``damping_ratio`` re-exported,
+``effective_*_modulus`` taking two :class:`Material` records).
 
 Formulas follow ``spec/CONTACT_MODELS.md`` (EDEM-compatible Hertz-Mindlin):
 
@@ -20,6 +22,9 @@ from typing import Literal
 
 import annotated_types
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from plugdem.engine.laws import effective
+from plugdem.engine.laws.effective import damping_ratio  # re-exported: Interaction.beta
 
 RollingModel = Literal["edem_standard", "cdt", "epsd", "none"]
 
@@ -286,21 +291,13 @@ class ContactOptions(_Record):
     mesh_merge_angle_deg: float = Field(default=20.0, ge=0.0, le=90.0)
 
 
-def damping_ratio(restitution: float) -> float:
-    """β = ln e / sqrt(ln² e + π²) (≤ 0); e = 0 gives β = −1 and e = 1 gives β = 0."""
-    if restitution <= 0.0:
-        return -1.0
-    if restitution >= 1.0:
-        return 0.0
-    ln_e = math.log(restitution)
-    return ln_e / math.sqrt(ln_e * ln_e + math.pi * math.pi)
-
-
 def effective_youngs_modulus(a: Material, b: Material) -> float:
-    """E* with 1/E* = (1 − ν_a²)/E_a + (1 − ν_b²)/E_b."""
-    return 1.0 / ((1.0 - a.poisson**2) / a.E + (1.0 - b.poisson**2) / b.E)
+    """E* (Pa) of two materials: :func:`plugdem.engine.laws.effective.effective_youngs_modulus`
+    of their E and ν, 1/E* = (1 − ν_a²)/E_a + (1 − ν_b²)/E_b."""
+    return effective.effective_youngs_modulus(a.E, a.poisson, b.E, b.poisson)
 
 
 def effective_shear_modulus(a: Material, b: Material) -> float:
-    """G* with 1/G* = (2 − ν_a)/G_a + (2 − ν_b)/G_b (LIGGGHTS, MUSEN, DEM-Engine)."""
-    return 1.0 / ((2.0 - a.poisson) / a.G + (2.0 - b.poisson) / b.G)
+    """G* (Pa) of two materials: :func:`plugdem.engine.laws.effective.effective_shear_modulus`
+    of their G and ν, 1/G* = (2 − ν_a)/G_a + (2 − ν_b)/G_b."""
+    return effective.effective_shear_modulus(a.G, a.poisson, b.G, b.poisson)

@@ -26,7 +26,7 @@ from plugdem.engine.laws.hertz_mindlin import hertz_mindlin
 
 @pytest.mark.parametrize("seed", range(5))
 def test_effective_moduli_and_damping_match_the_records(seed):
-    """``materials`` still derives E*, G*, β for its own users: bit-equal to the laws'."""
+    """``materials``'s E*, G*, β for two records are the laws' (β re-exported)."""
     rng = np.random.default_rng(seed)
     a = M.Material(name="a", density=1000, shear_modulus=float(rng.uniform(1e5, 1e10)),
                    poisson=float(rng.uniform(0, 0.49)))
@@ -36,8 +36,7 @@ def test_effective_moduli_and_damping_match_the_records(seed):
         == M.effective_youngs_modulus(a, b)
     assert E.effective_shear_modulus(a.G, a.poisson, b.G, b.poisson) \
         == M.effective_shear_modulus(a, b)
-    e = float(rng.uniform(0, 1))
-    assert E.damping_ratio(e) == M.damping_ratio(e)
+    assert M.damping_ratio is E.damping_ratio
     assert E.damping_ratio(0.0) == -1.0 and E.damping_ratio(1.0) == 0.0
 
 
