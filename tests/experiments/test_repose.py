@@ -257,7 +257,6 @@ def test_a_ring_deposit_is_not_a_cone():
 
 
 def test_the_surface_change_of_the_shape_criterion():
-    import numpy as np
 
     from plugdem.experiments.repose import _surface_change, _surface_map
 
