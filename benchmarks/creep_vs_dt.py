@@ -3,6 +3,11 @@
 
     NUMBA_NUM_THREADS=1 python benchmarks/creep_vs_dt.py 1.0   # Δt as chosen by the engine
     NUMBA_NUM_THREADS=1 python benchmarks/creep_vs_dt.py 0.5   # Δt / 2
+    NUMBA_NUM_THREADS=1 python benchmarks/creep_vs_dt.py 1.0 epsd   # one switch changed
+
+Variants (second argument): ``noreversal`` (ContactOptions(rolling_limit_reversal=False)),
+``project`` (history_rotation="project"), ``epsd`` or ``cdt`` (that rolling model on
+substrate–substrate and substrate–steel).
 
 Builds (or loads from the specimen cache) the lifting-cylinder fill of
 ``benchmarks/repose_side_by_side_plugdem.py --n 5000 --radius 0.010``: 5,000 substrate
@@ -22,15 +27,33 @@ import numpy as np
 
 from plugdem.build.settle import energy_scale
 from plugdem.experiments.repose import Repose
+from plugdem.materials import ContactOptions
+
+PAIRS = (("substrate", "substrate"), ("substrate", "steel"))
+
+
+def _vary(sim, variant: str) -> None:
+    if variant == "noreversal":
+        sim.options = ContactOptions(rolling_limit_reversal=False)
+    elif variant == "project":
+        sim.options = ContactOptions(history_rotation="project")
+    elif variant in ("epsd", "cdt"):
+        for pair in PAIRS:
+            inter = sim.interactions.get(pair) or sim.interactions[pair[::-1]]
+            sim.set_interaction(pair, inter.model_copy(update={"rolling_model": variant}))
+    elif variant != "base":
+        raise SystemExit(f"unknown variant {variant!r}: base, noreversal, project, epsd, cdt")
 
 
 def main(argv: list[str]) -> int:
     factor = float(argv[0]) if argv else 1.0
+    variant = argv[1] if len(argv) > 1 else "base"
     exp = Repose(method="lifting_cylinder", n_particles=5000, cylinder_radius=0.010,
                  lift_speed=0.05)
     sim, _ = exp._prepare(0)
     if factor != 1.0:
         sim._set_dt(sim.dt * factor)
+    _vary(sim, variant)
     scale = energy_scale(sim)
     p = sim.particles
     z0 = p.positions[:, 2].copy()
@@ -43,7 +66,7 @@ def main(argv: list[str]) -> int:
                           "ke_ratio": sim.kinetic_energy() / scale,
                           "mean_sink_um": float(-dz.mean() * 1e6),
                           "top_sink_um": float(-dz[top].mean() * 1e6)}), flush=True)
-    print(json.dumps({"dt_factor": factor, "dt_s": sim.dt,
+    print(json.dumps({"dt_factor": factor, "variant": variant, "dt_s": sim.dt,
                       "wall_s": time.perf_counter() - w0}))
     return 0
 
