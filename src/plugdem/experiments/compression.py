@@ -83,6 +83,13 @@ def cell_half_angle(cell: dict) -> float:
     return math.atan2(cell["top_side"] - cell["bottom_side"], 2.0 * cell["depth"])
 
 
+#: what a plug composite tested against steel applies from a run (compression, drop): the
+#: composite is rebuilt with the run's materials, interactions and bonds; steel acts by its
+#: elastic constants only
+PLUG_ON_STEEL_PARAMETERS = (*SPECIMEN_PARAMETERS, *wall_material("steel"),
+                            "interactions.root-steel.*", "interactions.substrate-steel.*")
+
+
 @register("compression")
 class Compression(Experiment):
     """Compression of the plug composite (see the module docstring).
@@ -124,8 +131,7 @@ class Compression(Experiment):
     # the composite is rebuilt with the run's materials, interactions and bonds; the
     # support and platen are steel. The support's angle follows cell.* but the plug
     # does not (it is the preset's): cell.* is not a parameter of this test
-    parameters_used = (*SPECIMEN_PARAMETERS, *wall_material("steel"),
-                       "interactions.root-steel.*", "interactions.substrate-steel.*")
+    parameters_used = PLUG_ON_STEEL_PARAMETERS
 
     def __init__(self, *, support: str = "inclined", platen_speed_m_s: float | None = None,
                  max_displacement_m: float | None = None, relax_time_s: float | None = None,

@@ -75,7 +75,6 @@ from plugdem.experiments.base import (
     check_output_dir,
     register,
     setting_threads,
-    wall_material,
 )
 from plugdem.experiments.mohr_coulomb import (
     MohrCoulombPoints,
@@ -83,6 +82,7 @@ from plugdem.experiments.mohr_coulomb import (
     fit_mohr_coulomb,
 )
 from plugdem.experiments.slide import (
+    SUBSTRATE_BED_PARAMETERS,
     apply_run_parameters,
     bond_by_contact_radius,
     run_preset,
@@ -235,12 +235,7 @@ class DirectShear(Experiment):
               "lower_ring_shear_stress_kpa_{k}": Curve("kPa", "F_x on the lower ring / A"),
               "plate_height_mm_{k}": Curve("mm", "loading-plate height"),
               "time_s_{k}": Curve("s", "time since shearing started")}
-    # the specimen is built with the run's materials and contact-radius scale (the cache
-    # key holds them), settled with the preset's interactions; the run's interactions and
-    # bond spec are set before loading
-    parameters_used = ("materials.substrate.*", *wall_material(STEEL),
-                       "interactions.substrate-substrate.*", "interactions.substrate-steel.*",
-                       "bonds.substrate-substrate.*", "contact_radius_scale.substrate")
+    parameters_used = SUBSTRATE_BED_PARAMETERS
 
     def __init__(self, *, diameter_mm: float | None = None, height_mm: float | None = None,
                  gap_mm: float = 0.5, n_segments: int | None = None,

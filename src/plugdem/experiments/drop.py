@@ -38,7 +38,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from plugdem.build.composite import SPECIMEN_PARAMETERS, PlugSpecimen, plug
+from plugdem.build.composite import PlugSpecimen, plug
 from plugdem.experiments.base import (
     Curve,
     Experiment,
@@ -48,8 +48,8 @@ from plugdem.experiments.base import (
     setting_number,
     setting_plug_options,
     setting_threads,
-    wall_material,
 )
+from plugdem.experiments.compression import PLUG_ON_STEEL_PARAMETERS
 from plugdem.experiments.figures import draw_bond_breaks
 from plugdem.presets import as_preset, simulation_from
 
@@ -103,8 +103,7 @@ class Drop(Experiment):
               "final_positions": Curve("m", "sphere centres (N × 3) after the run"),
               "final_radii": Curve("m", "their radii"),
               "final_in_main_body": Curve("bool", "whether each is in the main body")}
-    parameters_used = (*SPECIMEN_PARAMETERS, *wall_material("steel"),
-                       "interactions.root-steel.*", "interactions.substrate-steel.*")
+    parameters_used = PLUG_ON_STEEL_PARAMETERS
 
     def __init__(self, *, drop_height_m: float = 0.3, orientation: str = "upright",
                  start_gap_m: float = 0.5e-3, duration_s: float | None = None,

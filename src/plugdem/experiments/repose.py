@@ -40,9 +40,9 @@ import time as _time
 
 import numpy as np
 
-from plugdem.build.box import substrate_psd
 from plugdem.build.cache import cached
 from plugdem.build.fill import fill
+from plugdem.build.psd import substrate_psd
 from plugdem.build.regions import CylinderRegion
 from plugdem.build.settle import energy_scale
 from plugdem.engine.motion import Translate
@@ -154,14 +154,6 @@ class ReposeMeasurementError(RuntimeError):
     not at rest, too few spheres, no cone). A failed run, not a number."""
 
 
-def _scaled(psd, scale: float):
-    from plugdem.build.psd import DiscretePSD
-
-    if scale == 1.0:
-        return psd
-    return DiscretePSD(np.asarray(psd.diameters_m) * scale, psd.target_mass_fractions)
-
-
 @register("repose")
 class Repose(Experiment):
     """Angle of repose of the substrate (see the module docstring)."""
@@ -249,10 +241,14 @@ class Repose(Experiment):
         if method == "funnel":
             self._check_outlet()
 
+    def _preset_doc(self) -> dict:
+        """The preset as its checked TOML tables (a name or file is loaded)."""
+        return load_preset(self.preset) if isinstance(self.preset, str) else self.preset
+
     def _check_outlet(self) -> None:
         """The outlet must pass the largest sphere with room to flow (before any run)."""
-        pre = load_preset(self.preset) if isinstance(self.preset, str) else self.preset
-        d_max = float(np.max(substrate_psd(pre).diameters_m)) * self.geometry["size_scale"]
+        d_max = float(np.max(substrate_psd(self._preset_doc(), self.geometry["size_scale"])
+                             .diameters_m))
         outlet = self.geometry["funnel_outlet_diameter"]
         if outlet < MIN_OUTLET_DIAMETERS * d_max * (1 - 1e-9):
             raise ValueError(
@@ -268,8 +264,7 @@ class Repose(Experiment):
         preset's) and settled with the *preset's* interactions, so that a density or
         modulus under test acts while the calibrated interactions are set at the
         outlet's opening."""
-        pre = copy.deepcopy(load_preset(self.preset) if isinstance(self.preset, str)
-                            else self.preset)
+        pre = copy.deepcopy(self._preset_doc())
         if run_preset is not None:
             pre["materials"] = run_preset["materials"]
         # the fill settles without cohesion (a cohesive fill arches in the collar and the
@@ -291,7 +286,7 @@ class Repose(Experiment):
 
         g = self.geometry
         rng = np.random.default_rng(seed)
-        psd = _scaled(substrate_psd(pre), g["size_scale"])
+        psd = substrate_psd(pre, g["size_scale"])
         rc = g["cylinder_radius"]
         vol = g["n_particles"] * psd.mean_particle_volume_m3
         h_ins = vol / (0.25 * math.pi * rc**2)
@@ -313,7 +308,7 @@ class Repose(Experiment):
 
         g = self.geometry
         rng = np.random.default_rng(seed)
-        psd = _scaled(substrate_psd(pre), g["size_scale"])
+        psd = substrate_psd(pre, g["size_scale"])
         z0 = g["drop_height"]
         r_top = g["funnel_top_diameter"] / 2
         r_out = g["funnel_outlet_diameter"] / 2
@@ -347,8 +342,7 @@ class Repose(Experiment):
 
     # ------------------------------------------------------------------ the test
     def _run(self, params, seed):
-        pre = load_preset(self.preset) if isinstance(self.preset, str) else self.preset
-        pre = apply_params(pre, params)
+        pre = apply_params(self._preset_doc(), params)
         sim, info = self._prepare(seed, pre)
         for pair, inter in interactions_from(pre).items():
             if self.rolling_model:

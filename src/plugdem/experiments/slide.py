@@ -98,6 +98,16 @@ STANDARD = {"bed_length_mm": 40.0, "bed_width_mm": 40.0, "bed_height_mm": 10.0,
             "settle_time_s": 1.0, "sustain_s": 0.1}
 
 
+#: what a substrate bed on steel applies from a run (slide, direct shear): the bed is built
+#: with the run's materials and contact-radius scale (the cache key holds them) and
+#: settled with the preset's interactions; the run's interactions and bond spec are set
+#: before the test; steel acts by its elastic constants only
+SUBSTRATE_BED_PARAMETERS = ("materials.substrate.*", *wall_material(STEEL),
+                            "interactions.substrate-substrate.*",
+                            "interactions.substrate-steel.*",
+                            "bonds.substrate-substrate.*", "contact_radius_scale.substrate")
+
+
 class SlideSettings(BaseModel):
     """Validated settings of :class:`Slide` (lengths in mm, angles in degrees)."""
 
@@ -233,12 +243,7 @@ class Slide(Experiment):
               "velocity_m_s": Curve("m/s", "mean bed velocity relative to the plate"),
               "velocity_mm_s": Curve("mm/s", "the same in mm/s"),
               "particles_on_plate": Curve("count", "bed spheres still on the plate")}
-    # the bed is built with the run's materials and contact-radius scale (the cache key
-    # holds them), settled with the preset's interactions; the run's interactions and
-    # bond spec are set before tilting
-    parameters_used = ("materials.substrate.*", *wall_material(STEEL),
-                       "interactions.substrate-substrate.*", "interactions.substrate-steel.*",
-                       "bonds.substrate-substrate.*", "contact_radius_scale.substrate")
+    parameters_used = SUBSTRATE_BED_PARAMETERS
 
     def __init__(self, *, bed_length_mm: float | None = None, bed_width_mm: float | None = None,
                  bed_height_mm: float | None = None, particle_scale: float | None = None,
