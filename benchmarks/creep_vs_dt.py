@@ -6,6 +6,7 @@
     NUMBA_NUM_THREADS=1 python benchmarks/creep_vs_dt.py 1.0 epsd   # one switch changed
 
 Variants (second argument): ``noreversal`` (ContactOptions(rolling_limit_reversal=False)),
+``stick`` (ContactOptions(rolling_stick=True)),
 ``project`` (history_rotation="project"), ``epsd`` or ``cdt`` (that rolling model on
 substrate–substrate and substrate–steel).
 
@@ -35,6 +36,8 @@ PAIRS = (("substrate", "substrate"), ("substrate", "steel"))
 def _vary(sim, variant: str) -> None:
     if variant == "noreversal":
         sim.options = ContactOptions(rolling_limit_reversal=False)
+    elif variant == "stick":
+        sim.options = ContactOptions(rolling_stick=True)
     elif variant == "project":
         sim.options = ContactOptions(history_rotation="project")
     elif variant in ("epsd", "cdt"):
@@ -42,7 +45,7 @@ def _vary(sim, variant: str) -> None:
             inter = sim.interactions.get(pair) or sim.interactions[pair[::-1]]
             sim.set_interaction(pair, inter.model_copy(update={"rolling_model": variant}))
     elif variant != "base":
-        raise SystemExit(f"unknown variant {variant!r}: base, noreversal, project, epsd, cdt")
+        raise SystemExit(f"unknown variant {variant!r}: base, noreversal, stick, project, epsd, cdt")
 
 
 def main(argv: list[str]) -> int:

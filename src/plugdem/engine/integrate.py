@@ -69,7 +69,8 @@ def reduce_and_integrate(
                 s += pr[k]
             wx, wy, wz = w[i, 0], w[i, 1], w[i, 2]
             if s > 0.0:  # EDEM standard rolling: −Σ(μ_r F_ne R_i) ω̂_i
-                rx, ry, rz = rolling_torque(s, wx, wy, wz, inv_I[i], dt, roll_limit)
+                rx, ry, rz = rolling_torque(s, wx, wy, wz, inv_I[i], dt, roll_limit,
+                                            tx + text[i, 0], ty + text[i, 1], tz + text[i, 2])
                 tx += rx
                 ty += ry
                 tz += rz

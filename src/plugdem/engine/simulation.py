@@ -32,6 +32,7 @@ import numpy as np
 from plugdem.engine import integrate as I
 from plugdem.engine import neighbors as NB
 from plugdem.engine.bonds import BondSet, spec_row
+from plugdem.engine.laws.edem_standard import LIMIT_NONE, LIMIT_REVERSAL, LIMIT_STICK
 from plugdem.engine.params import normalise_interactions, pair_key, pair_table
 from plugdem.engine.state import FIX_ROTATION, FIX_TRANSLATION, ParticleState, ParticleView
 from plugdem.engine.walls import (
@@ -941,6 +942,13 @@ class Simulation:
         self._id_order_cache = None
         self.rebuild_count += 1
 
+    def _rolling_limit_mode(self) -> int:
+        """The ``limit`` mode of :func:`plugdem.engine.laws.edem_standard.rolling_torque`
+        that the options ask for."""
+        if self.options.rolling_stick:
+            return LIMIT_STICK
+        return LIMIT_REVERSAL if self.options.rolling_limit_reversal else LIMIT_NONE
+
     def _uses_model(self, name: str) -> bool:
         code = ROLLING_MODEL_CODES[name]
         col = self._table[:, :, 5]
@@ -1128,7 +1136,7 @@ class Simulation:
                 self._table, self.gravity, self._dt,
                 self.options.history_rotation == "project_keep_norm",
                 self.options.clamp_normal_force, self.options.friction_bound == "total",
-                self.options.rolling_limit_reversal,
+                self._rolling_limit_mode(),
                 math.cos(math.radians(self.options.mesh_merge_angle_deg)),
                 self._skin, self._lo, self._hi, self.max_speed, *self._blocks,
                 self.step_count, self.local_damping,
