@@ -128,44 +128,68 @@ def measure_repose_angle(positions, radii, *, floor_z: float = 0.0, center_xy=No
                      center_xy=(float(center_xy[0]), float(center_xy[1])), profiles=profiles)
 
 
-def plot_pile(positions, radii, angle: PileAngle, path, *, floor_z: float = 0.0,
-              title: str = "angle of repose") -> str:
-    """Side view (x–z section through the axis) with the fitted flank lines, like a
-    photograph of the lab pile."""
-    import matplotlib
+def slab_half_width(radii) -> float:
+    """Half-width (m) of the slab |y − y_axis| < w that the side view shows: three mean
+    radii, at least 2 mm."""
+    return max(3 * float(np.mean(radii)), 2e-3)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+def draw_pile_side(ax, positions, radii, angle: PileAngle, *, floor_z: float = 0.0,
+                   colors=None, label_sectors: bool = False) -> float:
+    """The pile's side view on ``ax``, like a photograph of the lab pile: the spheres of
+    the slab through the axis (:func:`slab_half_width`) to scale in an x–z section (mm,
+    x from the axis, z from the floor) and the flank line of every fitted sector seen
+    side-on (|cos θ| ≥ 0.7), drawn from the axis to where it meets the floor. ``colors``
+    gives sector k's line colour (default: one blue for all); ``label_sectors`` labels
+    each line ``sector k: angle°`` for the caller's legend. The caller adds the title.
+    Returns the slab half-width (m)."""
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
 
-    x = np.asarray(positions)
-    r = np.asarray(radii)
+    x = np.asarray(positions, dtype=float)
+    r = np.asarray(radii, dtype=float)
     cx, cy = angle.center_xy
-    slab = np.abs(x[:, 1] - cy) < max(3 * r.mean(), 2e-3)
-    fig, ax = plt.subplots(figsize=(7, 3.6), dpi=130)
+    half = slab_half_width(r)
+    slab = np.abs(x[:, 1] - cy) < half
     circles = [Circle(((xi - cx) * 1e3, (zi - floor_z) * 1e3), ri * 1e3)
                for xi, zi, ri in zip(x[slab, 0], x[slab, 2], r[slab], strict=True)]
     ax.add_collection(PatchCollection(circles, facecolor="#b08d57", edgecolor="#6b4f2a",
                                       linewidth=0.3, alpha=0.9))
-    for prof in angle.profiles:
+    reach = float(np.abs(x[slab, 0] - cx).max()) if slab.any() else 0.0
+    for k, prof in enumerate(angle.profiles):
         if prof["fit"] is None:
             continue
         th = math.radians(prof["theta_deg"])
         if abs(math.cos(th)) < 0.7:  # sectors seen side-on in this view
             continue
-        slope, icpt, _ = prof["fit"]
-        rr = prof["r"][prof["flank"]]
-        rline = np.linspace(0, rr.max() * 1.1, 10)
+        slope, icpt, ang = prof["fit"]
+        rline = np.linspace(0, -icpt / slope if slope < 0 else prof["r"].max(), 10)
+        reach = max(reach, float(rline[-1]))
         sign = 1 if math.cos(th) > 0 else -1
-        ax.plot(sign * rline * 1e3, (icpt + slope * rline) * 1e3, color="#1f4e79", lw=1.5)
+        ax.plot(sign * rline * 1e3, (icpt + slope * rline) * 1e3,
+                color="#1f4e79" if colors is None else colors[k], lw=1.8,
+                label=f"sector {k + 1}: {ang:.1f}°" if label_sectors else None)
     ax.axhline(0, color="0.3", lw=1)
     ax.set_aspect("equal")
-    lim = np.abs(x[:, 0] - cx).max() * 1e3 * 1.05
+    lim = reach * 1e3 * 1.08 + 1
     ax.set_xlim(-lim, lim)
-    ax.set_ylim(-1, angle.height_m * 1e3 * 1.3 + 1)
-    ax.set_xlabel("radial position (mm)")
+    ax.set_ylim(-1, angle.height_m * 1e3 * 1.25 + 1)
+    ax.set_xlabel("x through the axis (mm)")
     ax.set_ylabel("height (mm)")
+    return half
+
+
+def plot_pile(positions, radii, angle: PileAngle, path, *, floor_z: float = 0.0,
+              title: str = "angle of repose") -> str:
+    """The side view (:func:`draw_pile_side`) saved as a PNG at ``path``; returns the
+    path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.6), dpi=130)
+    draw_pile_side(ax, positions, radii, angle, floor_z=floor_z)
     ax.set_title(f"{title}: {angle.angle_deg:.2f}° ± {angle.std_deg:.2f}° "
                  f"(mean ± sd over {len(angle.sector_angles_deg)} sectors)")
     fig.tight_layout()

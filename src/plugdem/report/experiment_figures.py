@@ -474,10 +474,7 @@ def _pile(spec: PileSpec, runs: list[RunCurves]):
     run = next((r for r in runs if spec.positions in r.curves and spec.radii in r.curves), None)
     if run is None:
         return None
-    from matplotlib.collections import PatchCollection
-    from matplotlib.patches import Circle
-
-    from plugdem.experiments.pile import measure_repose_angle
+    from plugdem.experiments.pile import draw_pile_side, measure_repose_angle
 
     x = np.asarray(run.curves[spec.positions], float)
     rad = np.asarray(run.curves[spec.radii], float)
@@ -487,9 +484,7 @@ def _pile(spec: PileSpec, runs: list[RunCurves]):
     if run.settings.get("flank"):
         kw["flank"] = tuple(float(f) for f in run.settings["flank"])
     angle = measure_repose_angle(x, rad, **kw)
-    cx, cy = angle.center_xy
     measured = run.response(spec.response)
-    slab_half = max(3 * rad.mean(), 2e-3)
     flank = kw.get("flank", (0.2, 0.8))
     with S.styled():
         fig = S.figure(9.6, 7.4)
@@ -500,31 +495,9 @@ def _pile(spec: PileSpec, runs: list[RunCurves]):
         cmap = _cmap(len(angle.profiles))
 
         # side view: the slab through the axis, spheres to scale, flanks seen side-on
-        slab = np.abs(x[:, 1] - cy) < slab_half
-        circles = [Circle(((xi - cx) * 1e3, zi * 1e3), ri * 1e3)
-                   for xi, zi, ri in zip(x[slab, 0], x[slab, 2], rad[slab], strict=True)]
-        ax.add_collection(PatchCollection(circles, facecolor="#b08d57", edgecolor="#6b4f2a",
-                                          linewidth=0.3, alpha=0.9))
-        reach = float(np.abs(x[slab, 0] - cx).max()) if slab.any() else 0.0
-        for k, prof in enumerate(angle.profiles):
-            if prof["fit"] is None:
-                continue
-            th = math.radians(prof["theta_deg"])
-            if abs(math.cos(th)) < 0.7:  # sectors seen side-on in this view
-                continue
-            slope, icpt, ang = prof["fit"]
-            rline = np.linspace(0, -icpt / slope if slope < 0 else prof["r"].max(), 10)
-            reach = max(reach, float(rline[-1]))
-            sign = 1 if math.cos(th) > 0 else -1
-            ax.plot(sign * rline * 1e3, (icpt + slope * rline) * 1e3, color=cmap(k), lw=1.8,
-                    label=f"sector {k + 1}: {ang:.1f}°")
-        ax.axhline(0, color="0.3", lw=1)
-        ax.set_aspect("equal")
-        lim = reach * 1e3 * 1.08 + 1
-        ax.set_xlim(-lim, lim)
-        ax.set_ylim(-1, angle.height_m * 1e3 * 1.25 + 1)
-        ax.set_xlabel("x through the axis (mm)")
-        ax.set_ylabel("height (mm)")
+        slab_half = draw_pile_side(ax, x, rad, angle,
+                                   colors=[cmap(k) for k in range(len(angle.profiles))],
+                                   label_sectors=True)
         ax.set_title(f"Side view of the pile ({run.label}; spheres with |y| < "
                      f"{slab_half * 1e3:.1f} mm) and the flank lines fitted side-on",
                      fontsize=9.5)
