@@ -136,11 +136,13 @@ def test_registered_and_settings_resolved():
     pre = load_preset("broccoli")
     assert q.insertion_angle_deg == pre["transplant"]["insertion_angle_deg"]
     assert Transplant(quick=True, insertion_angle_deg=12).insertion_angle_deg == 12
-    settings, rest = q._split(pre, {"transplant.insertion_depth_m": 0.02,
-                                    "transplant.n_needles": 2.0,
-                                    "bonds.root-root.disk_radius": 5e-4})
+    # the run's parameters, transplant.<setting> included, go through Preset.with_params
+    settings, run_preset = q._configured({"transplant.insertion_depth_m": 0.02,
+                                          "transplant.n_needles": 2.0,
+                                          "bonds.root-root.disk_radius": 5e-4})
     assert settings.insertion_depth_m == 0.02 and settings.n_needles == 2
-    assert rest == {"bonds.root-root.disk_radius": 5e-4}
+    assert run_preset.bonds["root-root"].disk_radius == 5e-4
+    assert q._configured({})[0] == q._settings
     assert "threads" not in q.settings() and q.settings()["insertion_depth_m"] == 0.03
 
 
@@ -179,7 +181,7 @@ def test_bad_inputs_fail_before_any_simulation(monkeypatch):
     exp = Transplant(quick=True)
     with pytest.raises(ValueError, match="root-wood|no table|did you mean"):
         exp.run({"bonds.root-wood.critical_normal_stress": 1e4})
-    with pytest.raises(ValueError, match="no numeric setting"):
+    with pytest.raises(ValueError, match="has no parameter 'needle_colour'"):
         exp.run({"transplant.needle_colour": 1.0})
     with pytest.raises(ValueError, match="below the cell"):
         exp.run({"transplant.insertion_depth_m": 0.05})

@@ -100,6 +100,7 @@ from plugdem.experiments.transplant_rig import (
 )
 from plugdem.geometry.mesh import TriangleMesh
 from plugdem.geometry.primitives import cylinder
+from plugdem.materials import numeric_fields
 from plugdem.presets import Preset, as_preset, simulation_from
 
 #: the quick and standard values of the settings that differ (see the docs for costs);
@@ -161,9 +162,7 @@ class TransplantSettings(BaseModel):
 
 
 #: the numeric settings a design may vary through ``params`` (``transplant.<name>``)
-SETTING_PARAMETERS = tuple(
-    k for k, f in TransplantSettings.model_fields.items()
-    if f.annotation in (int, float, float | None))
+SETTING_PARAMETERS = tuple(numeric_fields(TransplantSettings))
 #: the preset table of gripper settings (and the prefix of setting parameters)
 PRESET_TABLE = "transplant"
 
@@ -422,8 +421,15 @@ class Transplant(Experiment):
                             "threads")
         pre = self._preset()
         _check_preset(pre)
-        self._given = {k: v for k, v in given.items() if v is not None}
-        self._settings = self._resolve(pre, {})
+        given = {k: v for k, v in given.items() if v is not None}
+        self._settings = _validated({**(QUICK if self.quick else STANDARD),
+                                     **(pre.get(PRESET_TABLE) or {}), **given})
+        # the preset a run's parameters apply to: its [transplant] table holds these
+        # settings, so a transplant.<setting> parameter is resolved, checked and set by
+        # Preset.with_params like any other path
+        table = pre.to_dict()
+        table[PRESET_TABLE] = self._settings.model_dump(exclude_none=True)
+        self._run_preset = Preset.from_dict(table, pre.source)
         for k, v in self._settings.model_dump().items():
             setattr(self, k, v)
         self.plug_options = setting_plug_options("transplant", plug_options)
@@ -434,41 +440,12 @@ class Transplant(Experiment):
     def _preset(self) -> Preset:
         return as_preset(self.preset)
 
-    def _resolve(self, pre: dict, over: dict[str, float]) -> TransplantSettings:
-        """The settings: defaults < the preset's [transplant] < constructor < ``over``."""
-        table = dict(pre.get(PRESET_TABLE) or {})
-        unknown = sorted(set(table) - set(TransplantSettings.model_fields))
-        if unknown:
-            raise ValueError(f"transplant: the preset's [{PRESET_TABLE}] table has unknown "
-                             f"key(s) {unknown}; settings: "
-                             f"{sorted(TransplantSettings.model_fields)}")
-        fields = TransplantSettings.model_fields
-        over = dict(over)
-        for k, v in over.items():
-            if fields[k].annotation is int:
-                if float(v) != round(float(v)):
-                    raise ValueError(f"transplant: parameter {PRESET_TABLE}.{k} must be a "
-                                     f"whole number, got {v!r}")
-                over[k] = int(round(float(v)))
-        return _validated({**(QUICK if self.quick else STANDARD), **table, **self._given,
-                           **over})
-
-    def _split(self, pre: dict, params: dict[str, float]
-               ) -> tuple[TransplantSettings, dict[str, float]]:
-        """(the settings with the ``transplant.*`` parameters applied, the other
-        parameters). A ``transplant.*`` path must name a numeric setting."""
-        over, rest = {}, {}
-        for k, v in params.items():
-            head, _, leaf = k.partition(".")
-            if head == PRESET_TABLE:
-                if leaf not in SETTING_PARAMETERS:
-                    raise ValueError(f"transplant: parameter {k!r}: no numeric setting "
-                                     f"{leaf!r}; {PRESET_TABLE}.<setting> with one of "
-                                     f"{list(SETTING_PARAMETERS)}")
-                over[leaf] = v
-            else:
-                rest[k] = v
-        return (self._resolve(pre, over) if over else self._settings), rest
+    def _configured(self, params: dict[str, float]) -> tuple[TransplantSettings, Preset]:
+        """(the settings, the preset) of a run: ``params`` set by
+        :meth:`Preset.with_params` on the preset whose ``[transplant]`` table holds this
+        experiment's settings (so ``transplant.<setting>`` overrides them)."""
+        pre = self._run_preset.with_params(params)  # unknown paths fail here
+        return pre.section(PRESET_TABLE), pre
 
     def _build(self, s: TransplantSettings, pre: dict, seed: int):
         base, binfo = plug(self._preset(), quick=self.quick, seed=seed, progress=self.progress,
@@ -523,8 +500,7 @@ class Transplant(Experiment):
 
     # ------------------------------------------------------------------ the test
     def _run(self, params, seed):
-        s, preset_params = self._split(self._preset(), params)
-        pre = self._preset().with_params(preset_params)  # unknown paths fail here
+        s, pre = self._configured(params)
         _check_preset(pre)
         cell = pre["cell"]
         check_gripper(s, cell)
