@@ -97,8 +97,8 @@ def test_reported_beside_the_response_surface_optimum(recovery):
     assert set(ref["surrogate_at_optimum"]) == {"y1", "y2"}
     # the first stage is reported only; the second one is adopted
     block = res.blocks[0]
-    assert block.bayes["bayes"]["adopted"] is False
-    assert block.bayes["adopted"]["adopted"] is True
+    assert block.summaries["bayes"]["bayes"]["adopted"] is False
+    assert block.summaries["bayes"]["adopted"]["adopted"] is True
     assert res.calibrated["x.a"].stage == "adopted"
     assert "posterior mode" in res.calibrated["x.a"].method
     assert res.calibrated["x.c"].value == pytest.approx(

@@ -99,8 +99,8 @@ class BlockOutcome:
     passed: bool | None = None
     status: str = "not started"  # done | stopped | failed | not started
     message: str = ""
-    joint: dict[str, dict[str, Any]] = field(default_factory=dict)  # joint stage results
-    bayes: dict[str, dict[str, Any]] = field(default_factory=dict)  # bayes stage summaries
+    # stage type → stage label → what the block keeps of it (the types with a summary)
+    summaries: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
 
 
 @dataclass
@@ -126,7 +126,9 @@ class CampaignResult:
                         "passed": b.passed,
                         "verification": ({k: v for k, v in b.verification.items()
                                           if k != "runs"} if b.verification else None),
-                        "joint": b.joint, "bayes": b.bayes, "message": b.message,
+                        **{name: b.summaries.get(name, {})
+                           for name, t in st.STAGE_TYPES.items() if t.summary},
+                        "message": b.message,
                         "calibrated": {p: c.value for p, c in b.calibrated.items()}}
                        for b in self.blocks],
         }
@@ -500,34 +502,31 @@ class Campaign:
             self.reporter.stage_finished(block.label, stage.label, "done",
                                          _stage_line(out))
             ctx.outputs[stage.label] = out
-            if out.region is not None and out.type in ("screening", "ascent", "rsm"):
+            kind = st.stage_type(out.type)  # what the type declares about its output
+            if out.region is not None and kind.holds:
                 hold, hold_stage = dict(out.region.hold), stage.label
-            if out.point is not None and out.type == "bayes" and out.adopt:
-                # the posterior mode replaces the calibrated values of the stage's factors
-                adopted = {"values": dict(out.point), "stage": stage.label,
-                           "method": out.method}
-                if point is None:
-                    point, point_stage, point_method = {}, stage.label, out.method
-            elif out.point is not None and (out.type not in ("joint", "bayes") or out.adopt):
+            uses = kind.point
+            if out.point is not None and uses == st.POINT_POSTERIOR:
+                if out.adopt:
+                    # the posterior mode replaces the calibrated values of its factors
+                    adopted = {"values": dict(out.point), "stage": stage.label,
+                               "method": out.method}
+                    if point is None:
+                        point, point_stage, point_method = {}, stage.label, out.method
+            elif out.point is not None and (
+                    uses in (st.POINT_CALIBRATED, st.POINT_VERIFIED)
+                    or (uses == st.POINT_IF_ADOPTED and out.adopt)):
                 point, point_stage, point_method = dict(out.point), stage.label, out.method
-                if out.type == "verify":  # the value comes from the stage it verified
+                if uses == st.POINT_VERIFIED:  # the value comes from the stage it verified
                     point_stage = block.stages[source_stage(block, si)].label
-                elif out.type != "check":
+                else:
                     adopted = None
-            if out.type == "bayes":
-                outcome.bayes[stage.label] = _bayes_summary(out.result)
-                # its verification stands for the block when adopted, or when the block
-                # has no other (the summary's table shows it)
-                if out.result.get("verification") and (out.adopt or
-                                                       outcome.verification is None):
-                    outcome.verification = out.result["verification"]
-            if out.type == "joint":
-                outcome.joint[stage.label] = {k: out.result[k] for k in (
-                    "optimum", "sequential", "tradeoff", "verification", "adopted")}
-            if out.type in ("verify", "check"):
-                outcome.verification = out.result
-                if out.passed is not None:
-                    outcome.passed = (outcome.passed is not False) and out.passed
+            if kind.verification is not None:
+                outcome.verification = kind.verification(out, outcome.verification)
+            if out.passed is not None:
+                outcome.passed = (outcome.passed is not False) and out.passed
+            if kind.summary is not None:
+                outcome.summaries.setdefault(kind.name, {})[stage.label] = kind.summary(out)
             outcome.calibrated = self._calibrated(block, hold, hold_stage, point,
                                                   point_stage, point_method)
             if adopted:
@@ -617,19 +616,6 @@ def _relative(path: str, base: Path) -> str:
         return str(Path(path).resolve().relative_to(base.resolve()))
     except ValueError:
         return str(path)
-
-
-def _bayes_summary(r: dict[str, Any]) -> dict[str, Any]:
-    """What the campaign's summary keeps of a bayes stage result."""
-    post = r.get("posterior") or {}
-    return {"point": r.get("point"), "ci95": post.get("ci95"),
-            "not_identified": post.get("not_identified", []), "adopted": r.get("adopted"),
-            "verification": {n: {k: row.get(k) for k in ("n", "mean", "std", "target",
-                                                         "relative_error_percent")}
-                             for n, row in ((r.get("verification") or {}).get("responses")
-                                            or {}).items()},
-            "reference": ({k: (r["reference"] or {}).get(k) for k in ("source", "point")}
-                          if r.get("reference") else None)}
 
 
 def _safe(name: str) -> str:

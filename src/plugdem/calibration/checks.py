@@ -37,14 +37,13 @@ def check_plan(plan: Plan) -> list[str]:
                             f"available: {', '.join(known)}")
         else:
             declared = dict(getattr(get_experiment(block.experiment), "responses", {}) or {})
-        stage_types = {s.type for s in block.stages}
-        only_checks = stage_types <= {"check"}
+        need_factors = sorted({s.type for s in block.stages if type(s).needs_factors})
 
         # responses
         rnames = [r.name for r in block.responses]
         for n in sorted({n for n in rnames if rnames.count(n) > 1}):
             problems.append(f"{where}.responses: {n!r} is listed twice")
-        if not block.responses and not only_checks:
+        if not block.responses and any(type(s).needs_responses for s in block.stages):
             problems.append(f"{where}: needs a 'response' (or 'responses') with a target "
                             "for its stages")
         for j, r in enumerate(block.responses):
@@ -60,9 +59,9 @@ def check_plan(plan: Plan) -> list[str]:
         fnames = [f.name for f in block.factors]
         for n in sorted({n for n in fnames if fnames.count(n) > 1}):
             problems.append(f"{where}.factors: {n!r} is listed twice")
-        if not block.factors and not stage_types <= {"check", "joint"}:
-            problems.append(f"{where}.factors: stages {sorted(stage_types - {'check', 'joint'})}"
-                            " need at least one factor")
+        if not block.factors and need_factors:
+            problems.append(f"{where}.factors: stages {need_factors} need at least one "
+                            "factor")
         for n in fnames:
             if n in block.fixed:
                 problems.append(f"{where}: {n!r} is both a factor and in 'fixed' "

@@ -182,6 +182,10 @@ class StageSpec(_Policy):
     sources: ClassVar[tuple[str, ...]] = ()
     #: whether the stage runs experiments whose records a ``bayes`` stage can reuse
     runs_experiments: ClassVar[bool] = True
+    #: whether it needs the block's responses (a block of stages that do not may leave
+    #: them out) and the block's factors (likewise)
+    needs_responses: ClassVar[bool] = True
+    needs_factors: ClassVar[bool] = True
 
     name: str | None = None
 

@@ -125,7 +125,7 @@ def _summary_tables(result) -> list[Table]:
         c.add_row(p, f"{v.value:.6g}", v.block, v.stage, v.method)
     tables = [t, c] if result.calibrated else [t]
     for b in result.blocks:
-        for name, joint in b.joint.items():
+        for name, joint in b.summaries.get("joint", {}).items():
             j = Table(title=f"Joint fit {b.label}/{name} ("
                       f"{'adopted' if joint['adopted'] else 'reported, not adopted'}): "
                       + ", ".join(f"{k} = {v:.4g}" for k, v in joint["optimum"]["point"]

@@ -24,6 +24,7 @@ import plugdem
 from plugdem.report import html as H
 from plugdem.report import style as S
 from plugdem.report.data import BlockInfo, CampaignData
+from plugdem.report.sections import measured_by
 
 
 @dataclass
@@ -240,12 +241,9 @@ def _summary(b: ReportBuilder) -> None:
             r = st.result
             if not r:
                 continue
-            table = None
-            if st.type in ("verify", "check"):
-                table = r.get("responses") or {}
-            elif st.type == "bayes":
-                table = (r.get("verification") or {}).get("responses") or {}
-            for n, row in (table or {}).items():
+            measured = measured_by(st.type)
+            table = measured.rows(r) if measured else {}
+            for n, row in table.items():
                 ok = row.get("within_tolerance", row.get("within_expectation"))
                 rows.append((blk.label, f"{st.label} ({st.type})", n,
                              H.num(row.get("target")), H.num(row.get("spread")),
@@ -335,7 +333,7 @@ def _study(b: ReportBuilder) -> None:
         meas = r["measured"]
         mean = meas.get("mean") if meas else None
         err = error_vs_study(q, mean)
-        bay = r["bayes"]
+        bay = r["at_mode"]
         bmean = bay.get("mean") if bay else None
         status = r["status"]
         rows.append((

@@ -600,25 +600,6 @@ def _bonds(spec: BondSpec, runs: list[RunCurves]):
     return fig
 
 
-def representative_records(data, block) -> tuple[list, str]:
-    """The runs whose curves stand for a block: its verification replicates (the last
-    verify stage, else an adopted or last bayes verification, else a check), else its
-    last finished runs."""
-    for types in (("verify",), ("bayes",), ("check",)):
-        for st in reversed(block.stages):
-            if st.type in types and st.result and st.result.get("runs"):
-                recs = data.records(st.result)
-                if st.type == "bayes":  # its last runs are the verification replicates
-                    ver = (st.result.get("verification") or {}).get("responses") or {}
-                    n = max((row.get("n") or 0 for row in ver.values()), default=0)
-                    recs = recs[-n:] if n else []
-                recs = [r for r in recs if r is not None and r.done]
-                if recs:
-                    return recs, f"{st.type} stage {st.label!r}"
-    recs = [r for r in data.runs if r.block == block.label and r.done]
-    return recs[-3:], "last finished runs of the block"
-
-
 _NUM = re.compile(r"(?<=_)-?\d+(?:\.\d+)?(?:e[+-]?\d+)?(?=_|$)")
 
 

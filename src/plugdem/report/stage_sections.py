@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from plugdem.report import html as H
 from plugdem.report.data import BlockInfo, StageInfo
-from plugdem.report.sections import section_for
+from plugdem.report.sections import MEASURED, measured_by, section_for
 
 
 def render_stage(b, blk: BlockInfo, st: StageInfo) -> None:
@@ -33,13 +33,31 @@ def render_stage(b, blk: BlockInfo, st: StageInfo) -> None:
 
 
 # ---- the virtual test -----------------------------------------------------------------
+def representative_records(data, block) -> tuple[list, str]:
+    """The runs whose curves stand for a block: the replicates of its latest stage of the
+    lowest ``rank`` that measured something with finished runs (the sections'
+    :class:`~plugdem.report.sections.Measured`: a verify stage, else a bayes stage's
+    verification, else a check), else its last finished runs."""
+    for rank in sorted({m.rank for m in MEASURED.values()}):
+        for st in reversed(block.stages):
+            m = measured_by(st.type)
+            if m is None or m.rank != rank or not st.result or not st.result.get("runs"):
+                continue
+            recs = m.replicates(data.records(st.result), st.result)
+            recs = [r for r in recs if r is not None and r.done]
+            if recs:
+                return recs, f"{st.type} stage {st.label!r}"
+    recs = [r for r in data.runs if r.block == block.label and r.done]
+    return recs[-3:], "last finished runs of the block"
+
+
 def render_experiment(b, blk: BlockInfo) -> None:
     from plugdem.report import experiment_figures as E
 
     b.section(f"{blk.label}: the virtual test ({blk.experiment})", 3,
               sid=f"{blk.label}-experiment", block=blk.label, type_="experiment")
     try:
-        records, source = E.representative_records(b.data, blk)
+        records, source = representative_records(b.data, blk)
         runs = E.load_runs(b.data, records)
         if not runs:
             b.add(H.note("not run: no finished run of this block", "missing"))

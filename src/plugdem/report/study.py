@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from plugdem.paper import STUDY_FIGURES
+from plugdem.report.sections import measured_by
 
 
 @dataclass(frozen=True)
@@ -72,26 +73,25 @@ def _names(q: StudyQuantity, experiment: str) -> set[str]:
     return names
 
 
+def _measured(block, name: str, which) -> tuple[dict | None, str, Any]:
+    """The row of response ``name`` in the block's latest stage whose section's
+    ``measured`` passes ``which(measured, result)``, where it is, and that ``measured``
+    (None, "", None if there is none)."""
+    for st in reversed(block.stages):
+        r, m = st.result, measured_by(st.type)
+        if r and m is not None and which(m, r) and name in m.rows(r):
+            return m.rows(r)[name], f"{block.label}/{st.label}", m
+    return None, "", None
+
+
 def _verification(block, name: str) -> tuple[dict | None, str]:
-    for st in reversed(block.stages):
-        r = st.result
-        if not r:
-            continue
-        if st.type == "verify" and name in (r.get("responses") or {}):
-            return r["responses"][name], f"{block.label}/{st.label}"
-        if st.type == "bayes" and r.get("adopted") and name in (
-                (r.get("verification") or {}).get("responses") or {}):
-            return r["verification"]["responses"][name], f"{block.label}/{st.label} (adopted)"
-    return None, ""
+    row, where, m = _measured(block, name, lambda m, r: m.verifies(r))
+    return row, where + (m.note if m else "")
 
 
-def _bayes(block, name: str) -> tuple[dict | None, str]:
-    for st in reversed(block.stages):
-        r = st.result
-        if st.type == "bayes" and r and name in ((r.get("verification") or {})
-                                                 .get("responses") or {}):
-            return r["verification"]["responses"][name], f"{block.label}/{st.label}"
-    return None, ""
+def _at_mode(block, name: str) -> tuple[dict | None, str]:
+    row, where, _ = _measured(block, name, lambda m, r: m.at_mode)
+    return row, where
 
 
 def match(data) -> list[dict[str, Any]]:
@@ -100,19 +100,18 @@ def match(data) -> list[dict[str, Any]]:
     for q in STUDY:
         row: dict[str, Any] = {"quantity": q, "status": "not run", "block": None,
                                "response": None, "plan_target": None, "measured": None,
-                               "where": "", "bayes": None, "bayes_where": ""}
+                               "where": "", "at_mode": None, "at_mode_where": ""}
         for block in data.blocks:
             names = _names(q, block.experiment)
             if q.check:
                 for st in block.stages:
-                    r = st.result
-                    if st.type != "check" or not r:
+                    r, m = st.result, measured_by(st.type)
+                    if m is None or not m.check_run or not r:
                         continue
-                    hit = next((n for n in (r.get("responses") or {}) if n.lower() in names),
-                               None)
+                    hit = next((n for n in m.rows(r) if n.lower() in names), None)
                     if hit:
                         row.update(status="measured", block=block.label, response=hit,
-                                   measured=r["responses"][hit],
+                                   measured=m.rows(r)[hit],
                                    where=f"{block.label}/{st.label}")
                         break
                 if row["block"]:
@@ -133,7 +132,7 @@ def match(data) -> list[dict[str, Any]]:
                                                               s.status != "done"
                                                               for s in block.stages)
                                  else "no verification stage")
-            row["bayes"], row["bayes_where"] = _bayes(block, hit)
+            row["at_mode"], row["at_mode_where"] = _at_mode(block, hit)
             break
         if row["block"] is None and not q.check:  # measured by a check run only
             hit_row = _check_hit(data, q)
@@ -149,13 +148,13 @@ def _check_hit(data, q: StudyQuantity) -> dict[str, Any] | None:
     for block in data.blocks:
         names = _names(q, block.experiment)
         for st in block.stages:
-            r = st.result
-            if st.type != "check" or not r:
+            r, m = st.result, measured_by(st.type)
+            if m is None or not m.check_run or not r:
                 continue
-            hit = next((n for n in (r.get("responses") or {}) if n.lower() in names), None)
+            hit = next((n for n in m.rows(r) if n.lower() in names), None)
             if hit:
                 return {"status": "measured", "block": block.label, "response": hit,
-                        "measured": r["responses"][hit],
+                        "measured": m.rows(r)[hit],
                         "where": f"{block.label}/{st.label} (check run)"}
     return None
 
@@ -205,7 +204,7 @@ def errors_figure(rows: list[dict[str, Any]], tolerance_percent: float = 7.0):
                         mew=1.6, label=label if label not in _labels(ax) else None)
                 ax.annotate(f"{e:+.1f} %", (e, y - 0.15), xytext=(7, -3),
                             textcoords="offset points", fontsize=7.5, color=S.SIM)
-            bmean = (r.get("bayes") or {}).get("mean")
+            bmean = (r.get("at_mode") or {}).get("mean")
             eb = error_vs_study(q, bmean)
             if eb is not None:
                 errs.append(eb)

@@ -18,6 +18,11 @@ import importlib
 import pkgutil
 
 from plugdem.calibration.stages.common import (
+    POINT_CALIBRATED,
+    POINT_IF_ADOPTED,
+    POINT_NONE,
+    POINT_POSTERIOR,
+    POINT_VERIFIED,
     Region,
     StageCheck,
     StageContext,
@@ -59,5 +64,6 @@ def stage_type(name: str) -> StageType:
                        f"{', '.join(STAGE_TYPES)}") from None
 
 
-__all__ = ["ALIASES", "STAGE_TYPES", "Region", "StageCheck", "StageContext", "StageError",
+__all__ = ["ALIASES", "POINT_CALIBRATED", "POINT_IF_ADOPTED", "POINT_NONE", "POINT_POSTERIOR",
+           "POINT_VERIFIED", "STAGE_TYPES", "Region", "StageCheck", "StageContext", "StageError",
            "StageOutput", "StageType", "canonical", "source_stage", "stage_type"]

@@ -15,6 +15,7 @@ from pydantic import Field, model_validator
 from plugdem import doe
 from plugdem.calibration.specs import StageSpec
 from plugdem.calibration.stages.common import (
+    POINT_CALIBRATED,
     Region,
     StageCheck,
     StageContext,
@@ -256,10 +257,9 @@ def check(c: StageCheck) -> None:
     st = c.stage
     explicit = st.explicit_factors
     if explicit is None:
-        src = c.need_source()
-        if src is None and st.from_ is None:
-            c.add(": an ascent needs a screening stage before it (its first-order model "
-                  "gives the direction), or an explicit 'direction' or 'start' + 'increment'")
+        c.need_source(": an ascent needs a screening stage before it (its first-order "
+                      "model gives the direction), or an explicit 'direction' or 'start' + "
+                      "'increment'")
     c.need_factors("direction" if st.direction else "start", explicit, c.fnames)
     if st.key is not None and explicit is not None and st.key not in explicit:
         c.add(f".key: {st.key!r} is not one of the path's factors {', '.join(explicit)}")
@@ -272,4 +272,5 @@ def line(out: StageOutput) -> str:
     return f"{out.result['stop']}; best step {out.result['best']}"
 
 
-STAGE = StageType("ascent", AscentStage, run, check, line, order=20)
+STAGE = StageType("ascent", AscentStage, run, check, line, order=20, holds=True,
+                  point=POINT_CALIBRATED)

@@ -35,6 +35,7 @@ from pydantic import Field, model_validator
 from plugdem import doe
 from plugdem.calibration.specs import StageSpec, fmt_bounds
 from plugdem.calibration.stages.common import (
+    POINT_POSTERIOR,
     StageCheck,
     StageContext,
     StageError,
@@ -523,4 +524,27 @@ def line(out: StageOutput) -> str:
     return text + ("" if r.get("adopted") else " (reported, not adopted)")
 
 
-STAGE = StageType("bayes", BayesStage, run, check, line, order=80)
+def verification(out: StageOutput, current: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The block's verification after a bayes stage: its runs at the posterior mode stand
+    for the block when it is adopted, or when the block has no other (the summary's table
+    shows it)."""
+    ver = out.result.get("verification")
+    return ver if ver and (out.adopt or current is None) else current
+
+
+def summary(out: StageOutput) -> dict[str, Any]:
+    """What the block's outcome keeps of a bayes stage result."""
+    r = out.result
+    post = r.get("posterior") or {}
+    return {"point": r.get("point"), "ci95": post.get("ci95"),
+            "not_identified": post.get("not_identified", []), "adopted": r.get("adopted"),
+            "verification": {n: {k: row.get(k) for k in ("n", "mean", "std", "target",
+                                                         "relative_error_percent")}
+                             for n, row in ((r.get("verification") or {}).get("responses")
+                                            or {}).items()},
+            "reference": ({k: (r["reference"] or {}).get(k) for k in ("source", "point")}
+                          if r.get("reference") else None)}
+
+
+STAGE = StageType("bayes", BayesStage, run, check, line, order=80, point=POINT_POSTERIOR,
+                  verification=verification, summary=summary)

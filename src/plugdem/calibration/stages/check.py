@@ -4,7 +4,7 @@ and compared with an expected range (``expect``).
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -16,6 +16,7 @@ from plugdem.calibration.stages.common import (
     StageError,
     StageOutput,
     StageType,
+    its_result,
     replicate_stats,
     response_values,
     runs_json,
@@ -23,6 +24,9 @@ from plugdem.calibration.stages.common import (
 
 
 class CheckStage(StageSpec):
+    needs_responses: ClassVar[bool] = False
+    needs_factors: ClassVar[bool] = False
+
     type: Literal["check"]
     replicates: int = Field(1, ge=1)
     expect: dict[str, tuple[float, float]] | None = None
@@ -74,4 +78,4 @@ def line(out: StageOutput) -> str:
     return "; ".join(f"{n} = {row['mean']:.4g}" for n, row in out.result["responses"].items())
 
 
-STAGE = StageType("check", CheckStage, run, check, line, order=70)
+STAGE = StageType("check", CheckStage, run, check, line, order=70, verification=its_result)

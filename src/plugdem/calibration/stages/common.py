@@ -315,9 +315,11 @@ class StageCheck:
                 self.add(f".{key}: {n!r} is not a factor of this block; factors: "
                          f"{', '.join(allowed) or '(none)'}")
 
-    def need_source(self) -> int | None:
+    def need_source(self, missing: str | None = None) -> int | None:
         """The stage feeding this one (:func:`source_stage`); a ``from`` naming no earlier
-        stage, or one of a type that cannot feed this one, is a problem."""
+        stage, or one of a type that cannot feed this one, is a problem, and so is no
+        source at all (no ``from`` either) when ``missing`` says what the stage needs
+        (``": verify needs … before it"``)."""
         st, block = self.stage, self.block
         kinds = type(st).sources
         wanted = getattr(st, "from_", None)
@@ -328,6 +330,8 @@ class StageCheck:
         elif wanted is not None and block.stages[src].type not in kinds:
             self.add(f".from: {wanted!r} is a {block.stages[src].type} stage; a "
                      f"{st.type} stage takes its input from {' or '.join(kinds)}")
+        elif missing is not None and src is None and wanted is None:
+            self.add(missing)
         return src
 
     def check_ranges(self, key: str, ranges, specs) -> None:
@@ -344,6 +348,24 @@ class StageCheck:
 
 
 # ---- the registry's entry -------------------------------------------------------------
+#: how a stage's point enters its block's calibrated values (:attr:`StageType.point`)
+POINT_NONE = "none"              # it gives none
+POINT_CALIBRATED = "calibrated"  # it is the block's calibrated point; an adopted posterior
+#                                  mode before it no longer counts
+POINT_IF_ADOPTED = "if adopted"  # the same, when the stage adopts it (``out.adopt``)
+POINT_VERIFIED = "verified"      # the point it verified: still the block's calibrated point,
+#                                  credited to the stage that chose it; an adopted posterior
+#                                  mode stays
+POINT_POSTERIOR = "posterior"    # when adopted, its values replace the calibrated values of
+#                                  its factors (the block's point is kept for the others)
+
+
+def its_result(out: StageOutput, current: dict[str, Any] | None) -> dict[str, Any]:
+    """A :attr:`StageType.verification` hook: the stage's result is the block's
+    verification (whatever came before)."""
+    return out.result
+
+
 @dataclass(frozen=True)
 class StageType:
     """One stage type, as its module registers it (``STAGE = StageType(...)``).
@@ -354,7 +376,15 @@ class StageType:
     stage itself (``hold``: the values the latest region holds its inactive factors at;
     ``point``: the block's calibrated point so far, or None); ``line(out)``: the one-line
     summary printed when it finishes; ``order``: its place in listings; ``aliases``:
-    other spellings of ``name`` a plan may use."""
+    other spellings of ``name`` a plan may use.
+
+    What the campaign does with its output beyond storing it (nothing, by default):
+    ``holds``: its region's held values become the block's ``hold`` for the stages after
+    it; ``point``: how its point enters the block's calibrated values (``POINT_*``);
+    ``verification(out, current)``: the block's verification after it (``current``: the
+    one before; :func:`its_result`: its own result); ``summary(out)``: what the block's
+    outcome (and ``summary.json``, under the type's name) keeps of it. A stage's
+    ``out.passed`` (when not None) always joins the block's pass."""
 
     name: str
     schema: type[StageSpec]
@@ -364,3 +394,8 @@ class StageType:
     line: Callable[[StageOutput], str]
     order: int
     aliases: tuple[str, ...] = ()
+    holds: bool = False
+    point: str = POINT_NONE
+    verification: Callable[[StageOutput, dict[str, Any] | None],
+                           dict[str, Any] | None] | None = None
+    summary: Callable[[StageOutput], dict[str, Any]] | None = None

@@ -5,7 +5,7 @@ between them.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -13,6 +13,7 @@ from pydantic import Field, model_validator
 from plugdem import doe
 from plugdem.calibration.specs import Alpha, StageSpec
 from plugdem.calibration.stages.common import (
+    POINT_IF_ADOPTED,
     Region,
     StageCheck,
     StageContext,
@@ -35,6 +36,8 @@ from plugdem.calibration.stages.common import (
 
 
 class JointStage(StageSpec):
+    needs_factors: ClassVar[bool] = False  # its factors may be another block's
+
     type: Literal["joint"]
     with_: list[str] = Field(alias="with", min_length=1)
     factors: list[str] = Field(min_length=1)
@@ -228,4 +231,12 @@ def line(out: StageOutput) -> str:
     return f"joint optimum {pt}"
 
 
-STAGE = StageType("joint", JointStage, run, check, line, order=60)
+def summary(out: StageOutput) -> dict[str, Any]:
+    """What the block's outcome keeps of a joint stage: its optimum, the sequential
+    optimum, the trade-off, the verification and whether it was adopted."""
+    return {k: out.result[k] for k in ("optimum", "sequential", "tradeoff", "verification",
+                                       "adopted")}
+
+
+STAGE = StageType("joint", JointStage, run, check, line, order=60, point=POINT_IF_ADOPTED,
+                  summary=summary)

@@ -13,6 +13,7 @@ from pydantic import Field, model_validator
 from plugdem import doe
 from plugdem.calibration.specs import StageSpec
 from plugdem.calibration.stages.common import (
+    POINT_CALIBRATED,
     StageCheck,
     StageContext,
     StageError,
@@ -78,9 +79,7 @@ def run(stage: OptimiseStage, ctx: StageContext, hold: dict[str, float] | None =
 
 def check(c: StageCheck) -> None:
     st = c.stage
-    src = c.need_source()
-    if src is None and st.from_ is None:
-        c.add(": optimise needs an rsm stage before it (the model to optimise)")
+    c.need_source(": optimise needs an rsm stage before it (the model to optimise)")
     for n in st.responses or []:
         c.need_response("responses", n, True)
     if not (set(st.responses or c.rnames) & c.targets):
@@ -94,4 +93,4 @@ def line(out: StageOutput) -> str:
 
 
 STAGE = StageType("optimise", OptimiseStage, run, check, line, order=40,
-                  aliases=("optimize",))
+                  aliases=("optimize",), point=POINT_CALIBRATED)

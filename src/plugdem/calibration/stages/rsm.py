@@ -140,4 +140,4 @@ def line(out: StageOutput) -> str:
     return f"{r['design']['kind']}, {r['design']['n_runs']} runs; " + ", ".join(parts)
 
 
-STAGE = StageType("rsm", RsmStage, run, check, line, order=30)
+STAGE = StageType("rsm", RsmStage, run, check, line, order=30, holds=True)

@@ -141,4 +141,4 @@ def line(out: StageOutput) -> str:
     return f"selected {', '.join(r['selected'])} (ranking {', '.join(r['ranking'])})"
 
 
-STAGE = StageType("screening", ScreeningStage, run, check, line, order=10)
+STAGE = StageType("screening", ScreeningStage, run, check, line, order=10, holds=True)

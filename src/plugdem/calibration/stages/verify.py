@@ -11,11 +11,13 @@ from pydantic import Field
 
 from plugdem.calibration.specs import StageSpec
 from plugdem.calibration.stages.common import (
+    POINT_VERIFIED,
     StageCheck,
     StageContext,
     StageError,
     StageOutput,
     StageType,
+    its_result,
     replicate_stats,
     response_values,
     runs_json,
@@ -79,9 +81,8 @@ def run(stage: VerifyStage, ctx: StageContext, hold: dict[str, float] | None = N
 
 def check(c: StageCheck) -> None:
     st = c.stage
-    src = c.need_source()
-    if src is None and st.from_ is None:
-        c.add(": verify needs an optimise or ascent stage before it (the point to verify)")
+    c.need_source(": verify needs an optimise or ascent stage before it (the point to "
+                  "verify)")
     for n in st.responses or []:
         c.need_response("responses", n, False)
     if (st.tolerance_percent or st.tolerance_spreads) and not c.targets:
@@ -99,4 +100,5 @@ def line(out: StageOutput) -> str:
                                 else " — BEYOND TOLERANCE"))
 
 
-STAGE = StageType("verify", VerifyStage, run, check, line, order=50)
+STAGE = StageType("verify", VerifyStage, run, check, line, order=50, point=POINT_VERIFIED,
+                  verification=its_result)

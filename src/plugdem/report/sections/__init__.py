@@ -11,7 +11,7 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
-from plugdem.report.sections.registry import StageSection
+from plugdem.report.sections.registry import Measured, StageSection
 
 
 def _discover() -> dict[str, StageSection]:
@@ -33,4 +33,13 @@ def section_for(stage_type: str) -> StageSection | None:
     return SECTIONS.get(stage_type)
 
 
-__all__ = ["SECTIONS", "StageSection", "section_for"]
+def measured_by(stage_type: str) -> Measured | None:
+    """What a stage of ``stage_type`` measured (its section's ``measured``), or None."""
+    section = SECTIONS.get(stage_type)
+    return section.measured if section else None
+
+
+#: the stage types whose sections declare what they measured, by name
+MEASURED: dict[str, Measured] = {t: s.measured for t, s in SECTIONS.items() if s.measured}
+
+__all__ = ["MEASURED", "SECTIONS", "Measured", "StageSection", "measured_by", "section_for"]

@@ -14,7 +14,7 @@ from plugdem.report import html as H
 from plugdem.report.data import BlockInfo, StageInfo
 from plugdem.report.experiment_figures import ArtefactImage
 from plugdem.report.sections.parts import verification_table
-from plugdem.report.sections.registry import StageSection
+from plugdem.report.sections.registry import Measured, StageSection
 
 
 def _mean_err(row: dict[str, Any]) -> H.Cell:
@@ -212,4 +212,21 @@ def render(b, blk: BlockInfo, st: StageInfo, r: dict[str, Any]) -> None:
             escape(w) for w in warns) + "</p>")
 
 
-SECTION = StageSection("bayes", "Bayesian calibration", render)
+def _rows(r: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The verification replicates at the posterior mode."""
+    return (r.get("verification") or {}).get("responses") or {}
+
+
+def _adopted(r: dict[str, Any]) -> bool:
+    return bool(r.get("adopted"))
+
+
+def _replicates(records: list, r: dict[str, Any]) -> list:
+    """Its last runs are the verification replicates."""
+    n = max((row.get("n") or 0 for row in _rows(r).values()), default=0)
+    return records[-n:] if n else []
+
+
+SECTION = StageSection("bayes", "Bayesian calibration", render,
+                       Measured(_rows, verifies=_adopted, note=" (adopted)", at_mode=True,
+                                rank=1, replicates=_replicates))

@@ -7,8 +7,8 @@ from typing import Any
 
 from plugdem.report import html as H
 from plugdem.report.data import BlockInfo, StageInfo
-from plugdem.report.sections.parts import mean_sd, point_text
-from plugdem.report.sections.registry import StageSection
+from plugdem.report.sections.parts import mean_sd, point_text, stage_responses
+from plugdem.report.sections.registry import Measured, StageSection
 
 
 def render(b, blk: BlockInfo, st: StageInfo, r: dict[str, Any]) -> None:
@@ -25,4 +25,4 @@ def render(b, blk: BlockInfo, st: StageInfo, r: dict[str, Any]) -> None:
     b.add(H.note(f"Parameters: {point_text(r.get('params', {}))}."))
 
 
-SECTION = StageSection("check", "check", render)
+SECTION = StageSection("check", "check", render, Measured(stage_responses, check_run=True, rank=2))

@@ -116,3 +116,8 @@ def mean_sd(r: dict[str, Any]) -> H.Cell:
 
 def point_text(point: dict[str, float]) -> str:
     return ", ".join(f"{k} = {v:.5g}" for k, v in point.items())
+
+
+def stage_responses(r: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The replicate statistics per response of a verify or check stage's result."""
+    return r.get("responses") or {}

@@ -7,8 +7,8 @@ from typing import Any
 from plugdem.report import doe_figures as F
 from plugdem.report import html as H
 from plugdem.report.data import BlockInfo, StageInfo
-from plugdem.report.sections.parts import point_text, verification_table
-from plugdem.report.sections.registry import StageSection
+from plugdem.report.sections.parts import point_text, stage_responses, verification_table
+from plugdem.report.sections.registry import Measured, StageSection
 
 
 def render(b, blk: BlockInfo, st: StageInfo, r: dict[str, Any]) -> None:
@@ -32,4 +32,9 @@ def render(b, blk: BlockInfo, st: StageInfo, r: dict[str, Any]) -> None:
                      "ok" if r.get("passed") else "bad"))
 
 
-SECTION = StageSection("verify", "verification", render)
+def _verifies(r: dict[str, Any]) -> bool:
+    return True
+
+
+SECTION = StageSection("verify", "verification", render,
+                       Measured(stage_responses, verifies=_verifies, rank=0))
