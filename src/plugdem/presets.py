@@ -205,39 +205,38 @@ _T9, _T16 = "the study's Table 9", "the study's Table 16"
 #: the study's names of its factors → dotted paths (SI units: X2 in Pa, X9 in N/m³, X10
 #: in Pa, X11 in m; the study prints MPa, GN/m³, MPa, mm). "Bonding stiffness" sets both
 #: stiffnesses per area, "critical stress" both critical stresses.
-ALIASES: dict[str, Alias] = {a.name: a for a in (
-    _alias("X1", "materials.root.poisson", source=_T9, description="root Poisson ratio"),
-    _alias("X2", "materials.root.shear_modulus", source=_T9,
-           description="root shear modulus, Pa"),
-    _alias("X3", "interactions.root-root.restitution", source=_T9,
-           description="root-root restitution"),
-    _alias("X4", "interactions.root-root.static_friction", source=_T9,
-           description="root-root static friction"),
-    _alias("X5", "interactions.root-root.rolling_friction", source=_T9,
-           description="root-root rolling friction (the study's 'dynamic')"),
-    _alias("X6", "interactions.root-steel.restitution", source=_T9,
-           description="root-steel restitution"),
-    _alias("X7", "interactions.root-steel.static_friction", source=_T9,
-           description="root-steel static friction"),
-    _alias("X8", "interactions.root-steel.rolling_friction", source=_T9,
-           description="root-steel rolling friction"),
-    _alias("X9", "bonds.root-root.normal_stiffness_per_area",
-           "bonds.root-root.shear_stiffness_per_area", source=_T9,
-           description="root bonding stiffness, N/m³"),
-    _alias("X10", "bonds.root-root.critical_normal_stress",
-           "bonds.root-root.critical_shear_stress", source=_T9,
-           description="root bond critical stress, Pa"),
-    _alias("X11", "bonds.root-root.disk_radius", source=_T9,
-           description="root bond radius, m"),
-    _alias("static_friction", "interactions.root-substrate.static_friction", source=_T16,
-           description="root-substrate static friction"),
-    _alias("bonding_stiffness_n_per_m3", "bonds.root-substrate.normal_stiffness_per_area",
-           "bonds.root-substrate.shear_stiffness_per_area", source=_T16,
-           description="root-substrate bonding stiffness, N/m³"),
-    _alias("critical_stress_pa", "bonds.root-substrate.critical_normal_stress",
-           "bonds.root-substrate.critical_shear_stress", source=_T16,
-           description="root-substrate bond critical stress, Pa"),
-)}
+#: (name, description, paths) of each alias, by the table of the study it comes from
+_STUDY_NAMES: dict[str, tuple[tuple[str, str, tuple[str, ...]], ...]] = {
+    _T9: (
+        ("X1", "root Poisson ratio", ("materials.root.poisson",)),
+        ("X2", "root shear modulus, Pa", ("materials.root.shear_modulus",)),
+        ("X3", "root-root restitution", ("interactions.root-root.restitution",)),
+        ("X4", "root-root static friction", ("interactions.root-root.static_friction",)),
+        ("X5", "root-root rolling friction (the study's 'dynamic')",
+         ("interactions.root-root.rolling_friction",)),
+        ("X6", "root-steel restitution", ("interactions.root-steel.restitution",)),
+        ("X7", "root-steel static friction", ("interactions.root-steel.static_friction",)),
+        ("X8", "root-steel rolling friction", ("interactions.root-steel.rolling_friction",)),
+        ("X9", "root bonding stiffness, N/m³", ("bonds.root-root.normal_stiffness_per_area",
+                                                "bonds.root-root.shear_stiffness_per_area")),
+        ("X10", "root bond critical stress, Pa", ("bonds.root-root.critical_normal_stress",
+                                                  "bonds.root-root.critical_shear_stress")),
+        ("X11", "root bond radius, m", ("bonds.root-root.disk_radius",)),
+    ),
+    _T16: (
+        ("static_friction", "root-substrate static friction",
+         ("interactions.root-substrate.static_friction",)),
+        ("bonding_stiffness_n_per_m3", "root-substrate bonding stiffness, N/m³",
+         ("bonds.root-substrate.normal_stiffness_per_area",
+          "bonds.root-substrate.shear_stiffness_per_area")),
+        ("critical_stress_pa", "root-substrate bond critical stress, Pa",
+         ("bonds.root-substrate.critical_normal_stress",
+          "bonds.root-substrate.critical_shear_stress")),
+    ),
+}
+ALIASES: dict[str, Alias] = {
+    name: _alias(name, *paths, source=source, description=description)
+    for source, rows in _STUDY_NAMES.items() for name, description, paths in rows}
 
 
 def expand_aliases(params: Mapping[str, object], ties: Mapping[str, Alias] | None = None,
