@@ -144,7 +144,9 @@ def test_carry_history_follows_keys_and_flips_sign():
 def test_the_force_pass_has_no_law_of_its_own():
     """Both loops call the same evaluators; no law is written out in the loop."""
     src = inspect.getsource(forces.contact_pass.py_func)
-    assert src.count("contact_load(") == 2
+    # a touching pair and a touching wall slot: one helper, which calls contact_load
+    assert src.count("_touching(") == 2
+    assert "contact_load(" in inspect.getsource(forces._touching.py_func)
     assert src.count("jkr_gap_force(") == 2
     assert src.count("bond_update(") == 1 and src.count("bond_load(") == 1
     for name in ("hertz_mindlin", "rolling_cdt", "rolling_epsd", "jkr_force", "math.pi",

@@ -21,6 +21,7 @@ from numba import njit
 from plugdem.engine.laws import bond as BL
 from plugdem.engine.laws.effective import effective_mass, reduced_inertia
 from plugdem.engine.neighbors import find_pair_slot
+from plugdem.engine.records import BondArrays
 from plugdem.materials import BondSpec
 
 MODE_NAMES = {BL.MODE_TENSION: "tension", BL.MODE_SHEAR: "shear",
@@ -108,6 +109,11 @@ class BondSet:
         self._history: list[tuple[float, int, int]] = []
         self.created = 0
         self.pair_bond = np.zeros(0, dtype=np.int32)  # bond of each neighbour-list slot
+
+    def as_record(self) -> BondArrays:
+        """The arrays as the kernels take them (the arrays themselves, not copies)."""
+        return BondArrays(self.pair_bond, self.spec_table, self.spec, self.radius,
+                          self.state, self.status)
 
     # ------------------------------------------------------------------ queries
     def __len__(self) -> int:

@@ -4,7 +4,8 @@ Row i of the half list holds the pairs (i, j) and the wall primitives near i. Fo
 of them the loop works out the geometry (normal, overlap, lever arms, velocity at the
 contact point) and calls the laws of :mod:`plugdem.engine.laws`, the same evaluators for
 a pair and for a wall: ``contact.contact_load`` for a touching contact (Hertz-Mindlin,
-cohesion, rolling), ``cohesion.jkr_gap_force`` across a JKR gap, and for a bond (pairs
+cohesion, rolling; through :func:`_touching`, which reads and stores the slot's
+history), ``cohesion.jkr_gap_force`` across a JKR gap, and for a bond (pairs
 only) ``bond.bond_update``, its failure test and ``bond.bond_load``. The load on i is
 kept in registers, the load on the other body stored per pair (force, torque, and the
 scalar ``μ_r F_ne R_j`` of the EDEM rolling model) for the reduction pass. Wall loads
@@ -30,38 +31,131 @@ SLOT_CLEAR = 6
 
 
 @njit(cache=True, inline="always")
+def set_row3(a, k, x, y, z):
+    """Row k of an (n, 3) array ← (x, y, z)."""
+    a[k, 0] = x
+    a[k, 1] = y
+    a[k, 2] = z
+
+
+@njit(cache=True, inline="always")
+def _spring(rhist, has_rhist, k):
+    """Slot k's rolling spring (zero where the list keeps none)."""
+    if has_rhist:
+        return rhist[k, 0], rhist[k, 1], rhist[k, 2]
+    return 0.0, 0.0, 0.0
+
+
+@njit(cache=True, inline="always")
+def _store_history(hist, rhist, has_rhist, k, h0, h1, h2, r0, r1, r2):
+    """Slot k's new tangential spring (h) and rolling spring (r, where kept)."""
+    set_row3(hist, k, h0, h1, h2)
+    if has_rhist:
+        set_row3(rhist, k, r0, r1, r2)
+
+
+@njit(cache=True, inline="always")
+def _cross(ax, ay, az, bx, by, bz):
+    """a × b."""
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@njit(cache=True, inline="always")
+def _touching(nx, ny, nz, delta, dist, ux, uy, uz, wx, wy, wz, r_i, m_i, inv_i_i, r_j, m_j,
+              inv_i_j, wall, params, hist, rhist, has_rhist, k, options):
+    """:func:`~plugdem.engine.laws.contact.contact_load` of a touching slot k (a pair's
+    or a wall's) from its stored history, storing the new one.
+
+    Arguments as ``contact_load``'s, with the slot's history arrays and index in place
+    of the history. Returns (fx, fy, fz, cx, cy, cz, m_roll, tx, ty, tz): the force on i
+    (N); c = n × F_t (N), the torque of the tangential force per metre of lever arm
+    (a_i c on i, a_j c on j); the EDEM standard rolling magnitude μ_r F_ne (N); the
+    rolling torque on i of ``cdt`` / EPSD (N m).
+    """
+    r0, r1, r2 = _spring(rhist, has_rhist, k)
+    (fx, fy, fz, ftx, fty, ftz, m_roll, tx, ty, tz, h0, h1, h2, r0, r1, r2) = contact_load(
+        nx, ny, nz, delta, dist, ux, uy, uz, wx, wy, wz, r_i, m_i, inv_i_i, r_j, m_j,
+        inv_i_j, wall, params, hist[k, 0], hist[k, 1], hist[k, 2], r0, r1, r2, options)
+    _store_history(hist, rhist, has_rhist, k, h0, h1, h2, r0, r1, r2)
+    cx, cy, cz = _cross(nx, ny, nz, ftx, fty, ftz)
+    return fx, fy, fz, cx, cy, cz, m_roll, tx, ty, tz
+
+
+@njit(cache=True, inline="always")
 def _clear_history(hist, rhist, has_rhist, k):
     """Forget slot k's contact history: the tangential spring and the rolling spring."""
-    hist[k, 0] = 0.0
-    hist[k, 1] = 0.0
-    hist[k, 2] = 0.0
-    if has_rhist:
-        rhist[k, 0] = 0.0
-        rhist[k, 1] = 0.0
-        rhist[k, 2] = 0.0
+    _store_history(hist, rhist, has_rhist, k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True, inline="always")
 def _clear_load(force, torque, k):
     """Zero slot k's stored load on the other body (force and torque)."""
-    force[k, 0] = 0.0
-    force[k, 1] = 0.0
-    force[k, 2] = 0.0
-    torque[k, 0] = 0.0
-    torque[k, 1] = 0.0
-    torque[k, 2] = 0.0
+    set_row3(force, k, 0.0, 0.0, 0.0)
+    set_row3(torque, k, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True, parallel=True)
-def contact_pass(
-    x, v, w, R, m, inv_I, mat, f, t, roll_s,
-    row_ptr, nbr, hist, rhist, pf, pt, pr, pact,
-    wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate, wdist0,
-    prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
-    wall_disp, x_ref,
-    pair_bond, Rc, bspec_table, bspec, bradius, bstate, bstatus, step,
-    table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
-):
+def contact_pass(P, L, WL, W, B, O, step):
+    """One step's loads of every pair, wall slot and bond (see the module docstring).
+
+    The records (``engine/records.py``): ``P`` Particles (writes ``f``, ``t``,
+    ``roll_s``: the loads on each particle as first member), ``L`` PairList (writes the
+    history, the stored loads on j and ``pact``), ``WL`` WallList (writes the history,
+    geometry, state and loads of each slot), ``W`` Walls, ``B`` BondArrays (writes each
+    bond's state and status), ``O`` Options; ``step`` is the step count (a bond broken
+    now records it).
+    """
+    x = P.x
+    v = P.v
+    w = P.w
+    R = P.radius
+    m = P.mass
+    inv_I = P.inv_inertia
+    mat = P.material
+    f = P.f
+    t = P.t
+    roll_s = P.roll_s
+    Rc = P.contact_radius
+    row_ptr = L.row_ptr
+    nbr = L.nbr
+    hist = L.hist
+    rhist = L.rhist
+    pf = L.pf
+    pt = L.pt
+    pr = L.pr
+    pact = L.pact
+    x_ref = L.x_ref
+    wrow_ptr = WL.wrow_ptr
+    wprim = WL.wprim
+    whist = WL.whist
+    wrhist = WL.wrhist
+    wforce = WL.wforce
+    wtorque = WL.wtorque
+    sgeom = WL.sgeom
+    sstate = WL.sstate
+    wdist0 = WL.wdist0
+    prim_types = W.prim_types
+    prim_wall = W.prim_wall
+    prim_feat = W.prim_feat
+    prims = W.prims
+    wall_mat = W.wall_mat
+    wall_center = W.wall_center
+    wall_vel = W.wall_vel
+    wall_omega = W.wall_omega
+    wall_disp = W.wall_disp
+    pair_bond = B.pair_bond
+    bspec_table = B.spec_table
+    bspec = B.spec
+    bradius = B.radius
+    bstate = B.state
+    bstatus = B.status
+    table = O.table
+    dt = O.dt
+    keep_norm = O.keep_norm
+    clamp = O.clamp
+    bound_total = O.bound_total
+    roll_limit = O.roll_limit
+    merge_cos = O.merge_cos
     n = x.shape[0]
     has_rhist = rhist.shape[0] == hist.shape[0]
     has_wrhist = wrhist.shape[0] == whist.shape[0]
@@ -125,36 +219,17 @@ def contact_pass(
             sx = ai * wi0 + aj * w[j, 0]
             sy = ai * wi1 + aj * w[j, 1]
             sz = ai * wi2 + aj * w[j, 2]
-            ux = vi0 - v[j, 0] + (sy * nz - sz * ny)
-            uy = vi1 - v[j, 1] + (sz * nx - sx * nz)
-            uz = vi2 - v[j, 2] + (sx * ny - sy * nx)
+            cx, cy, cz = _cross(sx, sy, sz, nx, ny, nz)
+            ux = vi0 - v[j, 0] + cx
+            uy = vi1 - v[j, 1] + cy
+            uz = vi2 - v[j, 2] + cz
             if touching:
-                r0 = 0.0
-                r1 = 0.0
-                r2 = 0.0
-                if has_rhist:
-                    r0 = rhist[k, 0]
-                    r1 = rhist[k, 1]
-                    r2 = rhist[k, 2]
-                (cfx, cfy, cfz, ftx, fty, ftz, m_roll, rx, ry, rz, h0, h1, h2, r0, r1,
-                 r2) = contact_load(
+                # torque of the tangential force: r_i × F_t with r_i = a_i n (on j: a_j n × F_t)
+                cfx, cfy, cfz, cx, cy, cz, m_roll, rx, ry, rz = _touching(
                     nx, ny, nz, delta, dist, ux, uy, uz,
                     wi0 - w[j, 0], wi1 - w[j, 1], wi2 - w[j, 2],
                     ri, mi, inv_I[i], rj, m[j], inv_I[j], False,
-                    T.pair_params(table, mati, mat[j]),
-                    hist[k, 0], hist[k, 1], hist[k, 2], r0, r1, r2, options,
-                )
-                hist[k, 0] = h0
-                hist[k, 1] = h1
-                hist[k, 2] = h2
-                if has_rhist:
-                    rhist[k, 0] = r0
-                    rhist[k, 1] = r1
-                    rhist[k, 2] = r2
-                # torque of the tangential force: r_i × F_t with r_i = a_i n (on j: a_j n × F_t)
-                cx = ny * ftz - nz * fty
-                cy = nz * ftx - nx * ftz
-                cz = nx * fty - ny * ftx
+                    T.pair_params(table, mati, mat[j]), hist, rhist, has_rhist, k, options)
                 tix = ai * cx + rx
                 tiy = ai * cy + ry
                 tiz = ai * cz + rz
@@ -229,9 +304,7 @@ def contact_pass(
                         inv_I[i], inv_I[j],
                     )
                     # the tangential force acts at the contact point: lever arms a_i, a_j
-                    bx = ny * btz - nz * bty
-                    by = nz * btx - nx * btz
-                    bz = nx * bty - ny * btx
+                    bx, by, bz = _cross(nx, ny, nz, btx, bty, btz)
                     cfx += gx
                     cfy += gy
                     cfz += gz
@@ -247,12 +320,8 @@ def contact_pass(
             tx += tix
             ty += tiy
             tz += tiz
-            pf[k, 0] = -cfx
-            pf[k, 1] = -cfy
-            pf[k, 2] = -cfz
-            pt[k, 0] = tjx
-            pt[k, 1] = tjy
-            pt[k, 2] = tjz
+            set_row3(pf, k, -cfx, -cfy, -cfz)
+            set_row3(pt, k, tjx, tjy, tjz)
             pr[k] = prj
         # ---- walls -----------------------------------------------------------------
         q0 = wrow_ptr[i]
@@ -363,12 +432,14 @@ def contact_pass(
             lx = qx - wall_center[wl, 0]
             ly = qy - wall_center[wl, 1]
             lz = qz - wall_center[wl, 2]
-            vwx = wall_vel[wl, 0] + (oy * lz - oz * ly)
-            vwy = wall_vel[wl, 1] + (oz * lx - ox * lz)
-            vwz = wall_vel[wl, 2] + (ox * ly - oy * lx)
-            ux = vi0 - vwx + ai * (wi1 * nz - wi2 * ny)
-            uy = vi1 - vwy + ai * (wi2 * nx - wi0 * nz)
-            uz = vi2 - vwz + ai * (wi0 * ny - wi1 * nx)
+            cx, cy, cz = _cross(ox, oy, oz, lx, ly, lz)
+            vwx = wall_vel[wl, 0] + cx
+            vwy = wall_vel[wl, 1] + cy
+            vwz = wall_vel[wl, 2] + cz
+            cx, cy, cz = _cross(wi0, wi1, wi2, nx, ny, nz)
+            ux = vi0 - vwx + ai * cx
+            uy = vi1 - vwy + ai * cy
+            uz = vi2 - vwz + ai * cz
             matw = wall_mat[wl]
             if (has_jkr and delta <= 0.0
                     and table[mati, matw, T.P_COH_MODEL] == J.COH_JKR):
@@ -379,36 +450,17 @@ def contact_pass(
                 fx -= f_j * nx
                 fy -= f_j * ny
                 fz -= f_j * nz
-                wforce[q, 0] = f_j * nx
-                wforce[q, 1] = f_j * ny
-                wforce[q, 2] = f_j * nz
-                wtorque[q, 0] = (ly * nz - lz * ny) * f_j
-                wtorque[q, 1] = (lz * nx - lx * nz) * f_j
-                wtorque[q, 2] = (lx * ny - ly * nx) * f_j
+                set_row3(wforce, q, f_j * nx, f_j * ny, f_j * nz)
+                cx, cy, cz = _cross(lx, ly, lz, nx, ny, nz)
+                set_row3(wtorque, q, cx * f_j, cy * f_j, cz * f_j)
                 continue
-            r0 = 0.0
-            r1 = 0.0
-            r2 = 0.0
-            if has_wrhist:
-                r0 = wrhist[q, 0]
-                r1 = wrhist[q, 1]
-                r2 = wrhist[q, 2]
-            (cfx, cfy, cfz, ftx, fty, ftz, m_roll, rx, ry, rz, h0, h1, h2, r0, r1,
-             r2) = contact_load(
+            cfx, cfy, cfz, cx, cy, cz, m_roll, rx, ry, rz = _touching(
                 nx, ny, nz, delta, 0.0, ux, uy, uz, wi0 - ox, wi1 - oy, wi2 - oz,
                 ri, mi, inv_I[i], 0.0, 0.0, 0.0, True, T.pair_params(table, mati, matw),
-                whist[q, 0], whist[q, 1], whist[q, 2], r0, r1, r2, options,
-            )
-            whist[q, 0] = h0
-            whist[q, 1] = h1
-            whist[q, 2] = h2
-            if has_wrhist:
-                wrhist[q, 0] = r0
-                wrhist[q, 1] = r1
-                wrhist[q, 2] = r2
-            tix = ai * (ny * ftz - nz * fty) + rx
-            tiy = ai * (nz * ftx - nx * ftz) + ry
-            tiz = ai * (nx * fty - ny * ftx) + rz
+                whist, wrhist, has_wrhist, q, options)
+            tix = ai * cx + rx
+            tiy = ai * cy + ry
+            tiz = ai * cz + rz
             s_roll += m_roll * ai
             fx += cfx
             fy += cfy
@@ -417,18 +469,11 @@ def contact_pass(
             ty += tiy
             tz += tiz
             # load on the wall: −F at the contact point, torque about the wall centre
-            wforce[q, 0] = -cfx
-            wforce[q, 1] = -cfy
-            wforce[q, 2] = -cfz
-            wtorque[q, 0] = -(ly * cfz - lz * cfy)
-            wtorque[q, 1] = -(lz * cfx - lx * cfz)
-            wtorque[q, 2] = -(lx * cfy - ly * cfx)
-        f[i, 0] = fx
-        f[i, 1] = fy
-        f[i, 2] = fz
-        t[i, 0] = tx
-        t[i, 1] = ty
-        t[i, 2] = tz
+            set_row3(wforce, q, -cfx, -cfy, -cfz)
+            cx, cy, cz = _cross(lx, ly, lz, cfx, cfy, cfz)
+            set_row3(wtorque, q, -cx, -cy, -cz)
+        set_row3(f, i, fx, fy, fz)
+        set_row3(t, i, tx, ty, tz)
         roll_s[i] = s_roll
 
 
@@ -574,8 +619,15 @@ def select_mesh_contacts(q0, q1, xi0, xi1, xi2, ri, wprim, prim_types, prim_wall
 
 
 @njit(cache=True)
-def sum_wall_loads(wprim, wforce, wtorque, prim_wall, wall_f, wall_t):
-    """Per-wall totals, in slot order (deterministic)."""
+def sum_wall_loads(WL, W):
+    """Per-wall totals ``W.wall_f``, ``W.wall_t`` of the slots' loads, in slot order
+    (deterministic)."""
+    wprim = WL.wprim
+    wforce = WL.wforce
+    wtorque = WL.wtorque
+    prim_wall = W.prim_wall
+    wall_f = W.wall_f
+    wall_t = W.wall_t
     wall_f[:, :] = 0.0
     wall_t[:, :] = 0.0
     for q in range(wprim.shape[0]):

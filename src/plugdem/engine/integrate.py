@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from plugdem.engine.forces import contact_pass, sum_wall_loads
+from plugdem.engine.forces import contact_pass, set_row3, sum_wall_loads
 from plugdem.engine.laws.edem_standard import rolling_torque
 from plugdem.engine.state import FIX_ROTATION, FIX_TRANSLATION
 
@@ -39,22 +39,52 @@ def hertz_time(m_star: float, r_star: float, e_star: float, speed: float) -> flo
 
 
 @njit(cache=True, parallel=True)
-def reduce_and_integrate(
-    x, v, w, f, t, roll_s, inv_m, inv_I, flags, fext, text, x_ref,
-    col_ptr, col_k, pf, pt, pr, gravity, dt, roll_limit, lo, hi,
-    max_speed, block_disp, block_status, block_culprit, local_damping,
-):
+def reduce_and_integrate(P, L, O, blocks):
     """Sum each particle's second-member pair loads (contact and bond), then advance it one
-    step."""
+    step.
+
+    ``P`` :class:`~plugdem.engine.records.Particles`, ``L``
+    :class:`~plugdem.engine.records.PairList` (its transpose, the stored loads and
+    ``x_ref``), ``O`` :class:`~plugdem.engine.records.Options`, ``blocks``
+    :class:`~plugdem.engine.records.Blocks` (written: each block's largest squared
+    displacement since the rebuild, and its first failure).
+    """
+    x = P.x
+    v = P.v
+    w = P.w
+    f = P.f
+    t = P.t
+    roll_s = P.roll_s
+    inv_m = P.inv_mass
+    inv_I = P.inv_inertia
+    flags = P.flags
+    fext = P.fext
+    text = P.text
+    x_ref = L.x_ref
+    col_ptr = L.col_ptr
+    col_k = L.col_k
+    pf = L.pf
+    pt = L.pt
+    pr = L.pr
+    gravity = O.gravity
+    dt = O.dt
+    roll_limit = O.roll_limit
+    lo = O.lo
+    hi = O.hi
+    max_speed = O.max_speed
+    local_damping = O.local_damping
+    block_disp = blocks.disp
+    block_status = blocks.status
+    block_culprit = blocks.culprit
     n = x.shape[0]
-    nb = (n + 63) // 64
+    nb = (n + BLOCK - 1) // BLOCK
     gx, gy, gz = gravity[0], gravity[1], gravity[2]
     vmax2 = max_speed * max_speed
     for b in prange(nb):
         dmax = 0.0
         status = 0
         culprit = -1
-        for i in range(b * 64, min(n, (b + 1) * 64)):
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
             fx, fy, fz = f[i, 0], f[i, 1], f[i, 2]
             tx, ty, tz = t[i, 0], t[i, 1], t[i, 2]
             s = roll_s[i]
@@ -74,12 +104,8 @@ def reduce_and_integrate(
                 tx += rx
                 ty += ry
                 tz += rz
-            f[i, 0] = fx
-            f[i, 1] = fy
-            f[i, 2] = fz
-            t[i, 0] = tx
-            t[i, 1] = ty
-            t[i, 2] = tz
+            set_row3(f, i, fx, fy, fz)
+            set_row3(t, i, tx, ty, tz)
             fl = flags[i]
             if (fl & FIX_TRANSLATION) == 0:
                 im = inv_m[i]
@@ -192,9 +218,16 @@ def _orthonormalise(r):
 
 
 @njit(cache=True)
-def move_walls(wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega, wall_moving,
-               wall_prim_start, wall_extent, wall_disp, prim_types, prims_ref, prims, dt):
-    """Advance each moving wall's pose by one step and refresh its primitives."""
+def move_walls(W, dt):
+    """Advance each moving wall's pose by one step and refresh its primitives (``W``
+    :class:`~plugdem.engine.records.Walls`, changed in place)."""
+    wall_center = W.wall_center
+    wall_rot = W.wall_rot
+    wall_vel = W.wall_vel
+    wall_omega = W.wall_omega
+    wall_moving = W.wall_moving
+    wall_extent = W.wall_extent
+    wall_disp = W.wall_disp
     dr = np.empty((3, 3))
     nr = np.empty((3, 3))
     for wl in range(wall_center.shape[0]):
@@ -215,17 +248,20 @@ def move_walls(wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega, wal
                         + dr[a, 2] * wall_rot[wl, 2, b]
             _orthonormalise(nr)
             wall_rot[wl, :, :] = nr
-        update_primitives(wl, wall_center, wall_center_ref, wall_rot, wall_prim_start,
-                      prim_types, prims_ref, prims)
+        update_primitives(W, wl)
 
 
 @njit(cache=True)
-def update_primitives(wl, wall_center, wall_center_ref, wall_rot, wall_prim_start, prim_types,
-                  prims_ref, prims):
-    r = wall_rot[wl]
-    c0x, c0y, c0z = wall_center_ref[wl, 0], wall_center_ref[wl, 1], wall_center_ref[wl, 2]
-    cx, cy, cz = wall_center[wl, 0], wall_center[wl, 1], wall_center[wl, 2]
-    for p in range(wall_prim_start[wl], wall_prim_start[wl + 1]):
+def update_primitives(W, wl):
+    """Primitives of wall ``wl`` in its current pose: ``W.prims`` from ``W.prims_ref``
+    (points moved with the reference point and rotated, normals and axes rotated)."""
+    prim_types = W.prim_types
+    prims_ref = W.prims_ref
+    prims = W.prims
+    r = W.wall_rot[wl]
+    c0x, c0y, c0z = W.wall_center_ref[wl, 0], W.wall_center_ref[wl, 1], W.wall_center_ref[wl, 2]
+    cx, cy, cz = W.wall_center[wl, 0], W.wall_center[wl, 1], W.wall_center[wl, 2]
+    for p in range(W.wall_prim_start[wl], W.wall_prim_start[wl + 1]):
         ty = prim_types[p]
         g0 = prims_ref[p]
         g = prims[p]
@@ -253,47 +289,27 @@ def update_primitives(wl, wall_center, wall_center_ref, wall_rot, wall_prim_star
 
 
 @njit(cache=True)
-def advance(
-    n_steps,
-    # particles
-    x, v, w, f, t, roll_s, R, m, inv_m, inv_I, mat, flags, fext, text, x_ref,
-    # pairs
-    row_ptr, nbr, hist, rhist, pf, pt, pr, pact, col_ptr, col_k,
-    # wall slots
-    wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate, wdist0,
-    # walls
-    prim_types, prim_wall, prim_feat, prims, prims_ref, wall_mat, wall_center, wall_center_ref,
-    wall_rot,
-    wall_vel, wall_omega, wall_moving, wall_prim_start, wall_extent, wall_disp, wall_f, wall_t,
-    # bonds
-    Rc, pair_bond, bspec_table, bspec, bradius, bstate, bstatus,
-    # physics
-    table, gravity, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
-    # control
-    skin, lo, hi, max_speed, block_disp, block_status, block_culprit, step_offset,
-    local_damping,
-):
-    """Run up to ``n_steps`` steps. Returns (steps_done, status, culprit_index)."""
+def advance(n_steps, P, L, WL, W, B, O, blocks, step_offset):
+    """Run up to ``n_steps`` steps. Returns (steps_done, status, culprit_index).
+
+    The records (``engine/records.py``): ``P`` Particles, ``L`` PairList, ``WL``
+    WallList, ``W`` Walls, ``B`` BondArrays, ``O`` Options, ``blocks`` Blocks;
+    ``step_offset`` is the step count at the first step (bond breaks record their step).
+    Returns after the step in which a particle moved more than half the skin (or a wall
+    came closer than the skin): ``STATUS_REBUILD``, or on a failure.
+    """
+    block_disp = blocks.disp
+    block_status = blocks.status
+    block_culprit = blocks.culprit
+    wall_disp = W.wall_disp
     nb = block_disp.shape[0]
+    skin = O.skin
     half_skin = 0.5 * skin
     for step in range(n_steps):
-        step_no = step_offset + step
-        contact_pass(
-            x, v, w, R, m, inv_I, mat, f, t, roll_s,
-            row_ptr, nbr, hist, rhist, pf, pt, pr, pact,
-            wrow_ptr, wprim, whist, wrhist, wforce, wtorque, sgeom, sstate, wdist0,
-            prim_types, prim_wall, prim_feat, prims, wall_mat, wall_center, wall_vel, wall_omega,
-            wall_disp, x_ref, pair_bond, Rc, bspec_table, bspec, bradius, bstate, bstatus, step_no,
-            table, dt, keep_norm, clamp, bound_total, roll_limit, merge_cos,
-        )
-        sum_wall_loads(wprim, wforce, wtorque, prim_wall, wall_f, wall_t)
-        reduce_and_integrate(
-            x, v, w, f, t, roll_s, inv_m, inv_I, flags, fext, text, x_ref,
-            col_ptr, col_k, pf, pt, pr, gravity, dt, roll_limit,
-            lo, hi, max_speed, block_disp, block_status, block_culprit, local_damping,
-        )
-        move_walls(wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega, wall_moving,
-                   wall_prim_start, wall_extent, wall_disp, prim_types, prims_ref, prims, dt)
+        contact_pass(P, L, WL, W, B, O, step_offset + step)
+        sum_wall_loads(WL, W)
+        reduce_and_integrate(P, L, O, blocks)
+        move_walls(W, O.dt)
         dmax2 = 0.0
         for b in range(nb):
             if block_status[b] != 0:
@@ -311,10 +327,7 @@ def advance(
 
 
 @njit(cache=True)
-def advance_walls_only(n_steps, wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega,
-                       wall_moving, wall_prim_start, wall_extent, wall_disp, prim_types,
-                       prims_ref, prims, dt):
+def advance_walls_only(n_steps, W, dt):
     """Advance the walls alone (no particles left)."""
     for _ in range(n_steps):
-        move_walls(wall_center, wall_center_ref, wall_rot, wall_vel, wall_omega, wall_moving,
-                   wall_prim_start, wall_extent, wall_disp, prim_types, prims_ref, prims, dt)
+        move_walls(W, dt)

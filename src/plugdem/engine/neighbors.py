@@ -190,6 +190,18 @@ def carry_pair_history(row_ptr, nbr, perm, old_row_ptr, old_nbr, old_hist, new_h
     carry_history(row_ptr, nbr, perm, old_row_ptr, old_nbr, old_hist, new_hist, True)
 
 
+@njit(cache=True, inline="always")
+def _list_if_near(p, d, lim, fill, out, dist_out, at):
+    """1 if primitive ``p`` at distance ``d`` is within ``lim`` (written at ``at`` when
+    filling), else 0."""
+    if d < lim:
+        if fill:
+            out[at] = p
+            dist_out[at] = d
+        return 1
+    return 0
+
+
 @njit(cache=True, parallel=True)
 def _wall_pass(x, radius, skin, prim_types, prims, global_prims, cells, tri_start, tri_items,
                row_ptr, out, dist_out, fill):
@@ -204,23 +216,17 @@ def _wall_pass(x, radius, skin, prim_types, prims, global_prims, cells, tri_star
         lim = radius[i] + skin
         for q in range(global_prims.shape[0]):
             p = global_prims[q]
-            d = primitive_distance(prim_types[p], prims[p], x[i, 0], x[i, 1], x[i, 2])
-            if d < lim:
-                if fill:
-                    out[base + m] = p
-                    dist_out[base + m] = d
-                m += 1
+            m += _list_if_near(p, primitive_distance(prim_types[p], prims[p], x[i, 0],
+                                                     x[i, 1], x[i, 2]), lim, fill, out,
+                               dist_out, base + m)
         c = cells[i]
         for q in range(tri_start[c], tri_start[c + 1]):
             p = tri_items[q]
             if triangle_beyond(prims[p], x[i, 0], x[i, 1], x[i, 2], lim):
                 continue
-            d = primitive_distance(prim_types[p], prims[p], x[i, 0], x[i, 1], x[i, 2])
-            if d < lim:
-                if fill:
-                    out[base + m] = p
-                    dist_out[base + m] = d
-                m += 1
+            m += _list_if_near(p, primitive_distance(prim_types[p], prims[p], x[i, 0],
+                                                     x[i, 1], x[i, 2]), lim, fill, out,
+                               dist_out, base + m)
         counts[i] = m
     return counts
 

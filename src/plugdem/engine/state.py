@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from plugdem.engine.records import Particles
+
 # bits of ParticleState.flags; plain ints, so the kernels of engine/integrate.py read
 # them as compile-time constants (as the literals 1 and 2 they replace)
 FIX_TRANSLATION = 1
@@ -69,6 +71,12 @@ class ParticleState:
         """Reorder (or subset) every array: slot k ← old slot index[k]."""
         for name in (*_VEC_FIELDS, *_SCALAR_FIELDS, *_INT_FIELDS):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[index]))
+
+    def as_record(self) -> Particles:
+        """The arrays as the kernels take them (the arrays themselves, not copies)."""
+        return Particles(self.x, self.v, self.w, self.f, self.t, self.roll_s, self.radius,
+                         self.mass, self.inv_mass, self.inv_inertia, self.material,
+                         self.flags, self.fext, self.text, self.contact_radius)
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {name: getattr(self, name) for name in (*_VEC_FIELDS, *_SCALAR_FIELDS, *_INT_FIELDS)}

@@ -96,6 +96,15 @@ def _closest_degenerate(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return qx, qy, qz, region
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _edge_dots(abx, aby, abz, acx, acy, acz, px, py, pz, qx, qy, qz):
+    """(AB·(P − Q), AC·(P − Q)): Ericson's d1, d2 for Q = A, d3, d4 for B, d5, d6 for C."""
+    dx = px - qx
+    dy = py - qy
+    dz = pz - qz
+    return abx * dx + aby * dy + abz * dz, acx * dx + acy * dy + acz * dz
+
+
 @njit(cache=True, error_model="numpy")
 def closest_point_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     """Closest point Q on triangle ABC to point P, and the feature Q lies on.
@@ -125,19 +134,11 @@ def closest_point_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     acy = cy - ay
     acz = cz - az
 
-    apx = px - ax
-    apy = py - ay
-    apz = pz - az
-    d1 = abx * apx + aby * apy + abz * apz
-    d2 = acx * apx + acy * apy + acz * apz
+    d1, d2 = _edge_dots(abx, aby, abz, acx, acy, acz, px, py, pz, ax, ay, az)
     if d1 <= 0.0 and d2 <= 0.0:
         return ax, ay, az, REGION_VERTEX_A
 
-    bpx = px - bx
-    bpy = py - by
-    bpz = pz - bz
-    d3 = abx * bpx + aby * bpy + abz * bpz
-    d4 = acx * bpx + acy * bpy + acz * bpz
+    d3, d4 = _edge_dots(abx, aby, abz, acx, acy, acz, px, py, pz, bx, by, bz)
     if d3 >= 0.0 and d4 <= d3:
         return bx, by, bz, REGION_VERTEX_B
 
@@ -148,11 +149,7 @@ def closest_point_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
         v = d1 / (d1 - d3)
         return ax + v * abx, ay + v * aby, az + v * abz, REGION_EDGE_AB
 
-    cpx = px - cx
-    cpy = py - cy
-    cpz = pz - cz
-    d5 = abx * cpx + aby * cpy + abz * cpz
-    d6 = acx * cpx + acy * cpy + acz * cpz
+    d5, d6 = _edge_dots(abx, aby, abz, acx, acy, acz, px, py, pz, cx, cy, cz)
     if d6 >= 0.0 and d5 <= d6:
         return cx, cy, cz, REGION_VERTEX_C
 
