@@ -38,6 +38,18 @@ class Curve:
     description: str = ""
 
 
+#: the bond-break log a bonded test's Result carries (:func:`break_curves` fills it)
+BREAK_CURVES = {"break_time_s": Curve("s", "time of each bond break"),
+                "break_mode": Curve("", "how each bond broke (text)")}
+
+
+def break_curves(breaks, t0_s: float = 0.0) -> dict[str, np.ndarray]:
+    """The :data:`BREAK_CURVES` of ``breaks`` (the engine's break records): each break's
+    time since ``t0_s`` (s) and how it broke."""
+    return {"break_time_s": np.array([b.time_s - t0_s for b in breaks]),
+            "break_mode": np.array([b.mode for b in breaks], dtype=str)}
+
+
 # a {placeholder} in a declared name: a key such as a normal stress (50, 12.5) or an index
 _KEY = r"[A-Za-z0-9.+\-]+"
 

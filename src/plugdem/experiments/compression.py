@@ -54,17 +54,19 @@ import numpy as np
 from plugdem.build.composite import SPECIMEN_PARAMETERS, PlugSpecimen, plug
 from plugdem.engine.motion import Translate
 from plugdem.experiments.base import (
+    BREAK_CURVES,
     Curve,
     Experiment,
     Response,
     Result,
+    break_curves,
     register,
     setting_number,
     setting_plug_options,
     setting_threads,
     wall_material,
 )
-from plugdem.experiments.figures import draw_bond_breaks
+from plugdem.experiments.figures import draw_bond_breaks, save_figure
 from plugdem.experiments.yield_point import METHODS, find_yield, plot_yield
 from plugdem.geometry.mesh import rotation_matrix
 from plugdem.presets import Preset, as_preset, expand_aliases, simulation_from
@@ -126,8 +128,7 @@ class Compression(Experiment):
               "fit_force_n": Curve("N", "the yield polynomial (NaN before contact)"),
               "time_s": Curve("s", "time since loading started"),
               "bonds_broken": Curve("count", "bonds broken since loading started"),
-              "break_time_s": Curve("s", "time of each bond break"),
-              "break_mode": Curve("", "how each bond broke (text)")}
+              **BREAK_CURVES}
     # the composite is rebuilt with the run's materials, interactions and bonds; the
     # support and platen are steel. The support's angle follows cell.* but the plug
     # does not (it is the preset's): cell.* is not a parameter of this test
@@ -287,8 +288,7 @@ class Compression(Experiment):
                   "bonds_broken": np.asarray(rec["broken"]),
                   # the fit where it was fitted (δ ≥ 0), NaN before first touch
                   "fit_force_n": np.where(loaded, yp.fitted_force(disp), np.nan),
-                  "break_time_s": np.array([b.time_s - t_load for b in breaks]),
-                  "break_mode": np.array([b.mode for b in breaks], dtype=str)}
+                  **break_curves(breaks, t_load)}
         files = {}
         if self.plots and self.out_dir:
             Path(self.out_dir).mkdir(parents=True, exist_ok=True)
@@ -329,7 +329,4 @@ def _plot_breaks(t, broken, bonds0, path) -> str:
     draw_bond_breaks(ax, np.asarray(t) * 1e3, broken, bonds_initial=bonds0)
     ax.set_xlabel("time since loading began (ms)")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)

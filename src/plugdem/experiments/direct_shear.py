@@ -76,6 +76,7 @@ from plugdem.experiments.base import (
     register,
     setting_threads,
 )
+from plugdem.experiments.figures import save_figure
 from plugdem.experiments.mohr_coulomb import (
     MohrCoulombPoints,
     draw_mohr_coulomb,
@@ -695,8 +696,4 @@ class DirectShear(Experiment):
             cv["normal_stress_kpa"], cv["peak_shear_stress_kpa"], "simulated",
             fit["friction_angle_deg"], fit["cohesion_pa"] / 1e3, fit["r2"])])
         a2.legend(fontsize=8)
-        fig.tight_layout()
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        fig.savefig(path, dpi=150)
-        plt.close(fig)
-        return path
+        return save_figure(fig, path, dpi=150)

@@ -40,17 +40,19 @@ from scipy.sparse.csgraph import connected_components
 
 from plugdem.build.composite import PlugSpecimen, plug
 from plugdem.experiments.base import (
+    BREAK_CURVES,
     Curve,
     Experiment,
     Response,
     Result,
+    break_curves,
     register,
     setting_number,
     setting_plug_options,
     setting_threads,
 )
 from plugdem.experiments.compression import PLUG_ON_STEEL_PARAMETERS
-from plugdem.experiments.figures import draw_bond_breaks
+from plugdem.experiments.figures import draw_bond_breaks, legend_of, save_figure
 from plugdem.presets import as_preset, simulation_from
 
 ORIENTATIONS = ("upright", "inverted")
@@ -98,8 +100,7 @@ class Drop(Experiment):
               "bonds_broken": Curve("count", "bonds broken (cumulative)"),
               "plate_time_s": Curve("s", "times of the plate-force record"),
               "plate_force_n": Curve("N", "the composite's push on the plate (> 0 down)"),
-              "break_time_s": Curve("s", "time of each bond break"),
-              "break_mode": Curve("", "how each bond broke (text)"),
+              **BREAK_CURVES,
               "final_positions": Curve("m", "sphere centres (N × 3) after the run"),
               "final_radii": Curve("m", "their radii"),
               "final_in_main_body": Curve("bool", "whether each is in the main body")}
@@ -207,8 +208,7 @@ class Drop(Experiment):
                   # the particles' push on the plate (N, > 0 downwards)
                   "plate_force_n": (-wall["force"][:, 2] if len(wall["force"]) else
                                     np.zeros(0)),
-                  "break_time_s": np.array([b.time_s for b in sim.bonds.breaks]),
-                  "break_mode": np.array([b.mode for b in sim.bonds.breaks], dtype=str),
+                  **break_curves(sim.bonds.breaks),
                   "final_positions": p1.positions, "final_radii": p1.radii,
                   "final_in_main_body": in_main1[alive]}
         files = {}
@@ -267,11 +267,6 @@ def _plot(curves, n0, path, h) -> str:
                  lw=0.8, label="plate force")
     ax2.set_ylabel("plate force (N)")
     ax.set_title(f"drop from {h:g} m")
-    h1, l1 = ax.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="center right")
+    legend_of(ax, ax2, fontsize=8, loc="center right")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 
 def draw_bond_breaks(ax, x, broken, *, color: str = "C3", label: str = "bonds broken",
                      bonds_initial: int | None = None, intact=None, intact_ax=None,
@@ -27,3 +29,24 @@ def draw_bond_breaks(ax, x, broken, *, color: str = "C3", label: str = "bonds br
 def time_unit(t_max_s: float) -> tuple[float, str]:
     """(factor, unit) to show times up to ``t_max_s`` (s): ms below one second, else s."""
     return (1e3, "ms") if t_max_s < 1.0 else (1.0, "s")
+
+
+def legend_of(ax, *twins, **kw) -> None:
+    """One legend on ``ax`` for the lines of ``ax`` and of its ``twins`` (twinx axes)."""
+    handles, labels = ax.get_legend_handles_labels()
+    for other in twins:
+        h, lab = other.get_legend_handles_labels()
+        handles, labels = handles + h, labels + lab
+    ax.legend(handles, labels, **kw)
+
+
+def save_figure(fig, path, *, dpi: float | None = None) -> str:
+    """``fig`` laid out (``tight_layout``), saved to ``path`` (its folder made, ``dpi``
+    or the figure's) and closed; returns the path as a string."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return str(path)

@@ -29,6 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from plugdem.experiments.figures import save_figure
+
 
 @dataclass
 class PileAngle:
@@ -192,10 +194,4 @@ def plot_pile(positions, radii, angle: PileAngle, path, *, floor_z: float = 0.0,
     draw_pile_side(ax, positions, radii, angle, floor_z=floor_z)
     ax.set_title(f"{title}: {angle.angle_deg:.2f}° ± {angle.std_deg:.2f}° "
                  f"(mean ± sd over {len(angle.sector_angles_deg)} sectors)")
-    fig.tight_layout()
-    from pathlib import Path
-
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)

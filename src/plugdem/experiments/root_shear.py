@@ -56,16 +56,18 @@ from scipy.spatial import cKDTree
 
 from plugdem.engine.motion import Translate
 from plugdem.experiments.base import (
+    BREAK_CURVES,
     Curve,
     Experiment,
     Response,
     Result,
+    break_curves,
     register,
     setting_number,
     setting_threads,
     wall_material,
 )
-from plugdem.experiments.figures import draw_bond_breaks
+from plugdem.experiments.figures import draw_bond_breaks, legend_of, save_figure
 from plugdem.presets import (
     as_preset,
     bond_specs_from,
@@ -167,8 +169,7 @@ class RootShear(Experiment):
               "force_n": Curve("N", "the root's push on the blade"),
               "time_s": Curve("s", "simulated time"),
               "bonds_broken": Curve("count", "bonds broken (cumulative)"),
-              "break_time_s": Curve("s", "time of each bond break"),
-              "break_mode": Curve("", "how each bond broke (text)"),
+              **BREAK_CURVES,
               "positions": Curve("m", "sphere centres (N × 3) of the root segment"),
               "radii": Curve("m", "their radii"),
               "clamped": Curve("bool", "whether each sphere is clamped")}
@@ -271,8 +272,7 @@ class RootShear(Experiment):
         breaks = sim.bonds.breaks
         curves = {"displacement_mm": disp * 1e3, "force_n": force,
                   "time_s": np.asarray(rec["time"]), "bonds_broken": np.asarray(rec["broken"]),
-                  "break_time_s": np.array([b.time_s for b in breaks]),
-                  "break_mode": np.array([b.mode for b in breaks], dtype=str),
+                  **break_curves(breaks),
                   "positions": x, "radii": r, "clamped": clamped}
         files = {}
         if self.plots and self.out_dir:
@@ -312,11 +312,6 @@ def _plot(curves, n_bonds, path) -> str:
     ax2 = ax.twinx()
     draw_bond_breaks(ax2, d, curves["bonds_broken"], color="0.5", ls="--", lw=1,
                      bonds_initial=n_bonds)
-    h1, l1 = ax.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, fontsize=8, loc="upper right")
+    legend_of(ax, ax2, fontsize=8, loc="upper right")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)

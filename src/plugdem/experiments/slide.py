@@ -78,6 +78,7 @@ from plugdem.experiments.base import (
     setting_threads,
     wall_material,
 )
+from plugdem.experiments.figures import legend_of, save_figure
 from plugdem.presets import (
     as_preset,
     bond_specs_from,
@@ -472,12 +473,6 @@ class Slide(Experiment):
             ax.axvline(ang, color="k", ls="--", lw=1, label=f"onset {ang:.2f}°")
         ax.set_title(f"Sliding angle test ({'bonded' if self._cfg.bonded else 'unbonded'} bed, "
                      f"{self._cfg.tilt_rate_deg_s:g} °/s)")
-        h1, l1 = ax.get_legend_handles_labels()
-        h2, l2 = ax2.get_legend_handles_labels()
-        ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8)
-        fig.tight_layout()
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        fig.savefig(path, dpi=150)
-        plt.close(fig)
-        return path
+        legend_of(ax, ax2, loc="upper left", fontsize=8)
+        return save_figure(fig, path, dpi=150)
 

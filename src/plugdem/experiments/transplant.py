@@ -78,6 +78,7 @@ from scipy.sparse.csgraph import connected_components
 
 from plugdem.build.composite import SPECIMEN_PARAMETERS, PlugSpecimen, plug
 from plugdem.experiments.base import (
+    BREAK_CURVES,
     Curve,
     Experiment,
     Response,
@@ -393,9 +394,8 @@ class Transplant(Experiment):
               "snap_{snapshot}_is_root": Curve("bool", "whether each sphere is root"),
               "snap_{snapshot}_needles": Curve("m", "needle axes (needles × 2 × 3)"),
               "snap_{snapshot}_ejector_lift_m": Curve("m", "ejector lift"),
-              "break_time_s": Curve("s", "time of each bond break"),
+              **BREAK_CURVES,
               "break_pair": Curve("", "material pair of each broken bond (text)"),
-              "break_mode": Curve("", "how each bond broke (text)"),
               "break_position_m": Curve("m", "where each bond broke (breaks × 3)")}
     # the composite is rebuilt with the run's materials, interactions and bonds; needles
     # and ejector are steel, the tray its own material; transplant.<setting> varies the
