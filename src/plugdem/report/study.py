@@ -104,17 +104,9 @@ def match(data) -> list[dict[str, Any]]:
         for block in data.blocks:
             names = _names(q, block.experiment)
             if q.check:
-                for st in block.stages:
-                    r, m = st.result, measured_by(st.type)
-                    if m is None or not m.check_run or not r:
-                        continue
-                    hit = next((n for n in m.rows(r) if n.lower() in names), None)
-                    if hit:
-                        row.update(status="measured", block=block.label, response=hit,
-                                   measured=m.rows(r)[hit],
-                                   where=f"{block.label}/{st.label}")
-                        break
-                if row["block"]:
+                found = _check_run(block, names)
+                if found:
+                    row.update(found)
                     break
                 continue
             responses = [r.name for r in block.spec.responses] if block.spec else []
@@ -142,20 +134,27 @@ def match(data) -> list[dict[str, Any]]:
     return rows
 
 
+def _check_run(block, names: set[str]) -> dict[str, Any] | None:
+    """The row fields of the block's first check run (a stage whose section's
+    ``measured`` is a ``check_run``) that measured a response named in ``names``."""
+    for st in block.stages:
+        r, m = st.result, measured_by(st.type)
+        if m is None or not m.check_run or not r:
+            continue
+        hit = next((n for n in m.rows(r) if n.lower() in names), None)
+        if hit:
+            return {"status": "measured", "block": block.label, "response": hit,
+                    "measured": m.rows(r)[hit], "where": f"{block.label}/{st.label}"}
+    return None
+
+
 def _check_hit(data, q: StudyQuantity) -> dict[str, Any] | None:
     """The first check stage that measured one of ``q``'s responses (a block that does
     not calibrate the quantity but ran its test once)."""
     for block in data.blocks:
-        names = _names(q, block.experiment)
-        for st in block.stages:
-            r, m = st.result, measured_by(st.type)
-            if m is None or not m.check_run or not r:
-                continue
-            hit = next((n for n in m.rows(r) if n.lower() in names), None)
-            if hit:
-                return {"status": "measured", "block": block.label, "response": hit,
-                        "measured": m.rows(r)[hit],
-                        "where": f"{block.label}/{st.label} (check run)"}
+        found = _check_run(block, _names(q, block.experiment))
+        if found:
+            return {**found, "where": found["where"] + " (check run)"}
     return None
 
 
