@@ -627,7 +627,7 @@ class Simulation:
         The steps run in chunks of compiled steps cut at the multiples of ``every``,
         ``check_every``, ``vtk_every``, each motion's ``every`` and
         ``wall_record_every``; the results do not depend on the cuts (wall motions are
-        updated at their own multiples only, see :meth:`_update_motions`), so a run
+        updated at their own multiples only, see :meth:`WallSet.update_motions`), so a run
         split into several calls, or restarted from a checkpoint, is bit for bit the
         same.
 
