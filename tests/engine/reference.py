@@ -43,6 +43,7 @@ class ReferenceForces:
         clamp = opt.clamp_normal_force
         total = opt.friction_bound == "total"
         limit = opt.rolling_limit_reversal
+        stick = opt.rolling_stick
         table = sim._table
         n = len(r)
         f = np.zeros((n, 3))
@@ -133,13 +134,15 @@ class ReferenceForces:
                         np.searchsorted(ids, key[0])]):
                     del self.hist[key]
                     self.rhist.pop(key, None)
-        # EDEM standard rolling: −S ω̂, capped so one step cannot reverse ω
-        wabs = np.linalg.norm(w, axis=1)
+        # EDEM standard rolling: −S ω̂, capped so one step cannot reverse ω; with the
+        # stick branch against ω* = ω + Δt T / I, T the other torques (no external ones here)
+        ws = w + dt * t / inertia[:, None] if stick else w
+        wabs = np.linalg.norm(ws, axis=1)
         for i in np.flatnonzero((s_roll > 0) & (wabs > 0)):
             s = s_roll[i]
-            if limit:
+            if limit or stick:
                 s = min(s, wabs[i] * inertia[i] / dt)
-            t[i] -= s * w[i] / wabs[i]
+            t[i] -= s * ws[i] / wabs[i]
         return f, t
 
 

@@ -115,11 +115,14 @@ def test_rolling_sphere_decelerates_and_stops(model):
     else:
         stop = v0**2 / (2 * -acc)
         assert x[-1] == pytest.approx(stop, rel=0.02)
-        # at rest and staying there: no creep, no chatter
+        # at rest and staying there: no creep, no chatter (with the EDEM model's stick
+        # branch the rotation stops at once and the tangential spring rings down from
+        # a residual speed of ~1e-7 v0)
         late = t > 1.5 * t_stop
-        assert np.all(np.abs(v[late]) < 1e-9 * v0)
-        assert np.all(np.abs(w[late]) < 1e-9 * v0 / R)
-        assert np.ptp(x[late]) < 1e-9 * stop
+        assert np.all(np.abs(v[late]) < 1e-6 * v0)
+        assert np.all(np.abs(w[late]) < 1e-6 * v0 / R)
+        assert abs(v[-1]) < 1e-9 * v0
+        assert np.ptp(x[late]) < 1e-6 * stop
 
 
 def test_epsd_elastic_regime_oscillates_at_rolling_spring_frequency():
@@ -170,7 +173,8 @@ def test_epsd_elastic_regime_oscillates_at_rolling_spring_frequency():
 
 def _spin_on_floor(model, limit, w0=20.0):
     """A resting sphere spinning about the plane normal (no slip is involved: ω ∥ r)."""
-    sim = _sim(model, (0.0, 0.0, w0), options=ContactOptions(rolling_limit_reversal=limit))
+    sim = _sim(model, (0.0, 0.0, w0), options=ContactOptions(rolling_limit_reversal=limit,
+                                                              rolling_stick=limit))
     alpha = MU_R * MASS * G * LEVER / INERTIA  # EDEM: |τ| = μ_r F_ne a, F_ne = m g
     n_steps = int(1.5 * w0 / alpha / sim.dt)
     return sim, alpha, _record(sim, n_steps, every=1)

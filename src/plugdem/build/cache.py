@@ -2,7 +2,7 @@
 
 ``cached(builder, settings, seed, build)`` returns a fresh Simulation loaded from the
 checkpoint stored under a key derived from (builder name, settings, seed, plugdem
-version), building it with ``build()`` and saving it the first time. Calibration runs
+version, the engine's default ``ContactOptions``), building it with ``build()`` and saving it the first time. Calibration runs
 thus reuse one packing for every design point instead of rebuilding it.
 
 Location: ``$PLUGDEM_CACHE/specimens`` (default ``~/.cache/plugdem/specimens``).
@@ -18,6 +18,7 @@ from pathlib import Path
 
 import plugdem
 from plugdem.engine.simulation import Simulation
+from plugdem.materials import ContactOptions
 
 
 def cache_root() -> Path:
@@ -29,7 +30,10 @@ def cache_root() -> Path:
 
 def specimen_key(builder: str, settings: dict, seed: int) -> str:
     blob = json.dumps({"builder": builder, "settings": settings, "seed": int(seed),
-                       "version": plugdem.__version__}, sort_keys=True, default=str)
+                       "version": plugdem.__version__,
+                       # the engine's default contact options build every specimen
+                       "options": ContactOptions().model_dump()},
+                      sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:24]
 
 

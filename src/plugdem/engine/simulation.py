@@ -945,9 +945,9 @@ class Simulation:
     def _rolling_limit_mode(self) -> int:
         """The ``limit`` mode of :func:`plugdem.engine.laws.edem_standard.rolling_torque`
         that the options ask for."""
-        if self.options.rolling_stick:
-            return LIMIT_STICK
-        return LIMIT_REVERSAL if self.options.rolling_limit_reversal else LIMIT_NONE
+        opt = self.options
+        return ((LIMIT_REVERSAL if opt.rolling_limit_reversal else LIMIT_NONE)
+                | (LIMIT_STICK if opt.rolling_stick else LIMIT_NONE))
 
     def _uses_model(self, name: str) -> bool:
         code = ROLLING_MODEL_CODES[name]

@@ -33,7 +33,7 @@ def rolling_cdt(nx, ny, nz, wx, wy, wz, f_ne, mu_r, r_star, i_eff, dt, limit):
     if w_abs <= 1e-12 * w_full or w_abs == 0.0:
         return 0.0, 0.0, 0.0
     m = mu_r * f_ne * r_star
-    if limit:
+    if limit & 1:  # edem_standard.LIMIT_REVERSAL
         m_cap = i_eff * w_abs / dt
         if m > m_cap:
             m = m_cap

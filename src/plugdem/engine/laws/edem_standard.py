@@ -28,12 +28,14 @@ def rolling_magnitude(mu_r, f_ne):
 
 
 LIMIT_NONE = 0
-"""``limit`` mode: the plain law, −s ω̂ whatever ω (chatters at rest)."""
+"""``limit`` flags: none, the plain law, −s ω̂ whatever ω (chatters at rest)."""
 LIMIT_REVERSAL = 1
-"""``limit`` mode: the torque may not reverse ω within one step, s ≤ |ω| I / Δt."""
+"""``limit`` flag: the torque may not reverse ω within one step, s ≤ |ω| I / Δt (also
+read by :func:`plugdem.engine.laws.cdt.rolling_cdt`)."""
 LIMIT_STICK = 2
-"""``limit`` mode: Coulomb-type stick — the torque opposes the spin the step would give
-without it, ω* = ω + Δt (T + T_ext)/I, and is at most what stops it, s ≤ |ω*| I / Δt."""
+"""``limit`` flag: Coulomb-type stick — the torque opposes the spin the step would give
+without it, ω* = ω + Δt (T + T_ext)/I, and is at most what stops it, s ≤ |ω*| I / Δt
+(EDEM standard only)."""
 
 
 @njit(cache=True, inline="always")
@@ -41,8 +43,9 @@ def rolling_torque(s, wx, wy, wz, inv_inertia, dt, limit, qx=0.0, qy=0.0, qz=0.0
     """Torque on a particle (N m): −s ω̂ with s = Σ μ_r F_ne R_i (N m) over its contacts
     and ω (rad/s) its angular velocity; 0 when it does not spin.
 
-    ``limit`` (:data:`LIMIT_NONE`, :data:`LIMIT_REVERSAL`, :data:`LIMIT_STICK`) says how
-    the step treats a spin near zero. With :data:`LIMIT_REVERSAL` the torque cannot
+    ``limit`` (the flags :data:`LIMIT_REVERSAL` | :data:`LIMIT_STICK`, or
+    :data:`LIMIT_NONE`) says how the step treats a spin near zero. With
+    :data:`LIMIT_REVERSAL` the torque cannot
     reverse ω within one step (s ≤ |ω| I / Δt, 1/I = ``inv_inertia``). With
     :data:`LIMIT_STICK` the law is integrated as the dry (Coulomb-type) friction it is:
     q = (qx, qy, qz), the particle's other torques this step (N m), would give it
@@ -51,7 +54,7 @@ def rolling_torque(s, wx, wy, wz, inv_inertia, dt, limit, qx=0.0, qy=0.0, qz=0.0
     spin is built up by q each step and taken away the next, and the particle creeps
     round at a rate ∝ Δt (``docs/experiments/repose.md`` §9); both agree as Δt → 0.
     """
-    if limit == LIMIT_STICK:
+    if limit & LIMIT_STICK:
         k = dt * inv_inertia
         wx, wy, wz = wx + k * qx, wy + k * qy, wz + k * qz
     wabs = math.sqrt(wx * wx + wy * wy + wz * wz)
