@@ -119,7 +119,7 @@ Options = namedtuple("Options", [
     "keep_norm",      # bool: ContactOptions.history_rotation == "project_keep_norm"
     "clamp",          # bool: ContactOptions.clamp_normal_force
     "bound_total",    # bool: ContactOptions.friction_bound == "total"
-    "roll_limit",     # int: laws.edem_standard.LIMIT_NONE / LIMIT_REVERSAL / LIMIT_STICK
+    "roll_limit",     # int flags: laws.edem_standard.LIMIT_REVERSAL | LIMIT_STICK (or LIMIT_NONE)
     "merge_cos",      # float: cos of ContactOptions.mesh_merge_angle_deg
     "skin",           # float, m: Verlet skin
     "lo",             # (3,) float64, m: domain's lower corner
