@@ -74,7 +74,7 @@ def test_registered_and_settings_resolved():
     assert (q.platen_speed_m_s, q.max_displacement_m, q.relax_time_s) == (0.1, 6e-3, 0.01)
     assert (s.platen_speed_m_s, s.max_displacement_m, s.relax_time_s) == (0.01, 8e-3, 0.05)
     assert s.support == "inclined" and s.platform_inclination_deg is None
-    settings = q.settings()
+    settings = q.settings_record()
     assert "threads" not in settings and "_threads" not in settings
     assert settings["plug_options"] == {}
 

@@ -1,13 +1,18 @@
-"""Experiments declare their interface (responses, curves, parameters used) and keep to
-it; a material parameter of the repose test acts on its cached specimen."""
+"""Experiments declare their interface (settings, responses, curves, parameters used) and
+keep to it; a material parameter of the repose test acts on its cached specimen."""
 
 from __future__ import annotations
 
 import math
 import warnings
+from typing import Literal, get_origin
 
+import annotated_types
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pydantic import BaseModel
 
 from plugdem.experiments import base
 from plugdem.experiments.base import (
@@ -178,3 +183,132 @@ def test_parameter_paths_of_the_declarations_resolve():
     pre = load_preset("broccoli")
     for path in base.wall_material("steel"):
         resolve_param(pre, path)
+
+
+# ---- settings: one validated model per experiment, its names carrying their units ----
+#
+# The rule for a settings field's name (the field's own name; an alias is the keyword
+# kept from before the name carried its unit, e.g. repose's ``cylinder_radius`` for
+# ``cylinder_radius_m``):
+#
+# * a boolean, a ``Literal`` choice or an integer (a count: ``n_sectors``,
+#   ``probe_every_steps``, ``fit_degree``) may have any name;
+# * a real number, or a tuple of them, ends in a unit suffix of
+#   ``base.UNIT_SUFFIXES`` (``_m``, ``_mm_s``, ``_deg_s``, ``_kpa``, …, or a dimensionless
+#   one: ``_fraction``, ``_ratio``, ``_factor``, ``_scale``, ``_damping``, ``_percent``,
+#   ``_d`` for mean diameters), or it is a pure number that says so
+#   (``json_schema_extra=base.DIMENSIONLESS``: ``solid_fraction_guess``, ``flank``).
+_FREE = (bool, int)
+
+
+def _is_free(kinds) -> bool:
+    return len(kinds) == 1 and (kinds[0] in _FREE or get_origin(kinds[0]) is Literal)
+
+
+@pytest.mark.parametrize("name", available())
+def test_every_experiment_declares_a_settings_model_with_units_in_its_names(name):
+    cls = get_experiment(name)
+    model = cls.settings
+    assert isinstance(model, type) and issubclass(model, BaseModel), name
+    assert model is not base.ExperimentSettings and model.model_fields, name
+    assert model.model_config.get("extra") == "forbid", name
+    for field, info in model.model_fields.items():
+        kinds = base.field_types(info.annotation)
+        if _is_free(kinds):
+            continue
+        dimensionless = (info.json_schema_extra or {}) == base.DIMENSIONLESS
+        assert base.field_unit(field) is not None or dimensionless, (
+            f"{name}: setting {field!r} ({info.annotation}) carries no unit in its name "
+            f"(end it in one of {sorted(base.UNIT_SUFFIXES)}, or mark a pure number "
+            "json_schema_extra=DIMENSIONLESS)")
+    # the constructor validates through it and records its fields
+    exp = cls(quick=True)
+    assert isinstance(exp._cfg, model), name
+    record = exp.settings_record()
+    keys = {info.alias or f for f, info in model.model_fields.items()}
+    flat = set(record) | set(record.get("geometry", {}))  # repose's rig: one dict
+    unset = exp._cfg.model_dump(by_alias=True)
+    # only a setting that does not apply (repose's other method) goes unrecorded
+    assert all(unset[k] is None for k in keys - flat), (name, sorted(keys - flat))
+
+
+def _numeric(name):
+    """(keyword, field info, is an integer) of each scalar number setting of ``name``."""
+    model = get_experiment(name).settings
+    out = []
+    for field, info in model.model_fields.items():
+        kinds = base.field_types(info.annotation)
+        if kinds in ([float], [int]):
+            out.append((info.alias or field, info, kinds == [int]))
+    return out
+
+
+_NUMERIC = [(name, *f) for name in available() for f in _numeric(name)]
+
+
+def _bounds(info):
+    lo = hi = None
+    lo_open = hi_open = False
+    for m in info.metadata:
+        if isinstance(m, annotated_types.Gt | annotated_types.Ge):
+            lo, lo_open = (m.gt, True) if isinstance(m, annotated_types.Gt) else (m.ge, False)
+        if isinstance(m, annotated_types.Lt | annotated_types.Le):
+            hi, hi_open = (m.lt, True) if isinstance(m, annotated_types.Lt) else (m.le, False)
+    return lo, hi, lo_open, hi_open
+
+
+@st.composite
+def _out_of_range(draw):
+    """(experiment, keyword, a value outside the field's bounds: below, above, NaN, ±inf)."""
+    name, key, info, integer = draw(st.sampled_from(_NUMERIC))
+    lo, hi, lo_open, hi_open = _bounds(info)
+    options = []
+    if lo is not None:
+        step = draw(st.integers(0 if lo_open else 1, 10**6) if integer
+                    else st.floats(0.0, 1e6) if lo_open
+                    else st.floats(1e-9, 1e6))
+        options.append(lo - step if not integer else int(lo) - step)
+    if hi is not None:
+        step = draw(st.integers(0 if hi_open else 1, 10**6) if integer
+                    else st.floats(0.0, 1e6) if hi_open
+                    else st.floats(1e-9, 1e6))
+        options.append(hi + step if not integer else int(hi) + step)
+    if not integer:
+        options += [math.nan, math.inf, -math.inf]
+    return name, key, draw(st.sampled_from(options))
+
+
+def test_every_numeric_setting_has_bounds_or_is_a_pure_number():
+    for name, key, info, _ in _NUMERIC:
+        lo, hi, *_ = _bounds(info)
+        assert lo is not None or hi is not None or \
+            (info.json_schema_extra or {}) == base.DIMENSIONLESS, (name, key)
+
+
+@settings(max_examples=200, deadline=None)
+@given(case=_out_of_range())
+def test_an_out_of_range_setting_is_refused_naming_it(case):
+    name, key, value = case
+    with pytest.raises(ValueError) as err:
+        get_experiment(name)(quick=True, **{key: value})
+    message = str(err.value)
+    assert message.startswith(f"{name}: ") and f"{key} must be" in message, message
+    assert "got" in message, message
+
+
+def test_a_settings_message_says_what_is_allowed_and_what_was_given():
+    from plugdem.experiments.drop import Drop
+
+    with pytest.raises(ValueError) as err:
+        Drop(quick=True, drop_height_m=0)
+    assert str(err.value).startswith("drop: drop_height_m must be in (0, 5] m, got 0")
+    with pytest.raises(ValueError) as err:
+        Drop(quick=True, drop_height_m="high", orientation="sideways")
+    msg = str(err.value)
+    assert "drop_height_m must be a number in (0, 5] m, got 'high'" in msg
+    assert "orientation must be one of ['upright', 'inverted'], got 'sideways'" in msg
+    # a legacy keyword is named as given
+    from plugdem.experiments.repose import Repose
+
+    with pytest.raises(ValueError, match="repose: lift_speed must be > 0 m/s, got -1"):
+        Repose(quick=True, method="lifting_cylinder", lift_speed=-1)

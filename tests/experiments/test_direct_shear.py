@@ -66,7 +66,7 @@ def test_registered_and_responses_follow_the_stresses():
     ex = DirectShear(quick=True, normal_stresses_kpa=[40, 80.5])
     assert set(ex.responses) == {"friction_angle_deg", "cohesion_kpa", "mohr_coulomb_r2",
                                  "peak_shear_stress_kpa_40", "peak_shear_stress_kpa_80.5"}
-    assert "responses" not in ex.settings()
+    assert "responses" not in ex.settings_record()
     std = DirectShear()
     assert (std.diameter_mm, std.height_mm, std.shear_speed_mm_s) == (61.8, 20.0, 1.0)
     assert std.normal_stresses_kpa == (50.0, 100.0, 150.0, 200.0)

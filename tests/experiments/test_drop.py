@@ -37,7 +37,8 @@ def test_registered_and_settings_resolved():
     q, s = Drop(quick=True), Drop()
     assert q.duration_s == 0.03 and s.duration_s == 0.06 and s.drop_height_m == 0.3
     assert Drop(drop_height_m=0.5).impact_speed_m_s == pytest.approx(math.sqrt(9.81))
-    assert "threads" not in q.settings() and "_threads" not in q.settings()
+    record = q.settings_record()
+    assert "threads" not in record and "_threads" not in record
 
 
 @pytest.mark.parametrize("kw, word", [

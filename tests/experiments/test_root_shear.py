@@ -49,7 +49,8 @@ def test_registered_and_settings_resolved():
     q, s = RootShear(quick=True), RootShear()
     assert q.blade_speed_m_s == 0.02 and s.blade_speed_m_s == 1e-3
     assert s.max_displacement_m == pytest.approx(2 * 1.15e-3)
-    assert "_threads" not in q.settings() and "threads" not in q.settings()
+    record = q.settings_record()
+    assert "_threads" not in record and "threads" not in record
 
 
 @pytest.mark.parametrize("kw, word", [

@@ -66,7 +66,7 @@ def test_registered_and_settings_resolved():
     q, s = Slide(quick=True), Slide()
     assert q.particle_scale == 2.0 and s.particle_scale == 1.0
     assert s.tilt_rate_deg_s == 5.0 and s.bed_length_mm == 40.0
-    assert "_threads" not in q.settings() and q.settings()["bonded"] is True
+    assert "_threads" not in q.settings_record() and q.settings_record()["bonded"] is True
 
 
 @pytest.mark.parametrize("kw, word", [

@@ -142,8 +142,9 @@ def test_registered_and_settings_resolved():
                                           "bonds.root-root.disk_radius": 5e-4})
     assert settings.insertion_depth_m == 0.02 and settings.n_needles == 2
     assert run_preset.bonds["root-root"].disk_radius == 5e-4
-    assert q._configured({})[0] == q._settings
-    assert "threads" not in q.settings() and q.settings()["insertion_depth_m"] == 0.03
+    assert q._configured({})[0] == q._cfg
+    record = q.settings_record()
+    assert "threads" not in record and record["insertion_depth_m"] == 0.03
 
 
 @pytest.mark.parametrize("kw, word", [

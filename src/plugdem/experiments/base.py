@@ -23,9 +23,12 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from numbers import Integral
 from pathlib import Path
-from typing import Any, ClassVar
+from types import UnionType
+from typing import Any, ClassVar, Literal, TypeVar, Union, get_args, get_origin
 
+import annotated_types
 import numpy as np
+from pydantic import BaseModel, ConfigDict, ValidationError
 
 import plugdem
 
@@ -114,6 +117,135 @@ def setting_number(experiment: str, name: str, value, lo: float = 0.0, hi: float
     if not (math.isfinite(v) and inside):
         raise ValueError(f"{experiment}: {name} must be {allowed}, got {value!r}")
     return v
+
+
+class ExperimentSettings(BaseModel):
+    """Base of an experiment's settings model (``Experiment.settings``): unknown keys,
+    inf and NaN are refused; a field with an ``alias`` (a keyword kept from before the
+    name carried its unit) is given and recorded under the alias, or by its name."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False,
+                              populate_by_name=True)
+
+
+#: the unit a settings field's name ends in → how it is written (``""``: a pure number).
+#: The rule (``tests/experiments/test_declarations.py``): a real-valued field's name ends
+#: in one of these; booleans, ``Literal`` choices and integers (counts) are free; a pure
+#: number whose name cannot end in a dimensionless word says so with ``DIMENSIONLESS``.
+UNIT_SUFFIXES = {"_m": "m", "_mm": "mm", "_s": "s", "_m_s": "m/s", "_mm_s": "mm/s",
+                 "_m_s2": "m/s²", "_deg": "deg", "_deg_s": "deg/s", "_pa": "Pa",
+                 "_kpa": "kPa", "_n": "N", "_percent": "%", "_d": "mean diameters",
+                 "_fraction": "", "_ratio": "", "_factor": "", "_scale": "",
+                 "_damping": ""}
+#: ``Field(json_schema_extra=DIMENSIONLESS)``: a pure number (a fraction, a parameter
+#: value) whose name does not end in one of :data:`UNIT_SUFFIXES`
+DIMENSIONLESS = {"unit": "1"}
+
+
+def field_unit(name: str) -> str | None:
+    """The unit :data:`UNIT_SUFFIXES` reads from a field's name (the longest suffix that
+    fits), or None if the name ends in none."""
+    fits = [s for s in UNIT_SUFFIXES if name.endswith(s)]
+    return UNIT_SUFFIXES[max(fits, key=len)] if fits else None
+
+
+def _bounds(info) -> tuple[float | None, float | None, bool, bool]:
+    lo = hi = None
+    lo_open = hi_open = False
+    for m in info.metadata:
+        if isinstance(m, annotated_types.Gt):
+            lo, lo_open = m.gt, True
+        elif isinstance(m, annotated_types.Ge):
+            lo, lo_open = m.ge, False
+        elif isinstance(m, annotated_types.Lt):
+            hi, hi_open = m.lt, True
+        elif isinstance(m, annotated_types.Le):
+            hi, hi_open = m.le, False
+    return lo, hi, lo_open, hi_open
+
+
+def field_types(annotation) -> list:
+    """The types of a field's annotation, ``None`` left out (``float | None`` → float)."""
+    args = get_args(annotation) if get_origin(annotation) in (Union, UnionType) else ()
+    return [a for a in (args or (annotation,)) if a is not type(None)]
+
+
+def allowed_values(name: str, info) -> str:
+    """What a settings field allows, in the words of :func:`setting_number`:
+    ``in (0, 5] m``, ``≥ 0``, ``an integer in [2, 12]``, ``one of ['a', 'b']``."""
+    kinds = field_types(info.annotation)
+    unit = field_unit(name)
+    unit = f" {unit}" if unit else ""
+    if len(kinds) == 1 and get_origin(kinds[0]) is Literal:
+        return f"one of {list(get_args(kinds[0]))}"
+    if kinds == [bool]:
+        return "true or false"
+    if len(kinds) == 1 and get_origin(kinds[0]) is tuple:
+        items = get_args(kinds[0])
+        return ("numbers" if Ellipsis in items else f"{len(items)} numbers") + unit
+    lo, hi, lo_open, hi_open = _bounds(info)
+    if lo is not None and hi is not None:
+        interval = _interval(lo, hi, lo_open, hi_open)
+    elif lo is not None:
+        interval = f"{'>' if lo_open else '≥'} {lo:g}"
+    elif hi is not None:
+        interval = f"{'<' if hi_open else '≤'} {hi:g}"
+    else:
+        return ("an integer" if kinds == [int] else "a finite number") + unit
+    return ("an integer " if kinds == [int] else "") + interval + unit
+
+
+_NOT_A_NUMBER = {"float_parsing", "float_type", "int_parsing", "int_type", "int_from_float",
+                 "finite_number"}
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def validate_settings(experiment: str, model: type[M], values: Mapping[str, Any]) -> M:
+    """``values`` (field names or their aliases) as ``model``, or one ValueError in the
+    style of :func:`setting_number`: the experiment, each setting, what it allows and the
+    value given (``drop: drop_height_m must be in (0, 5] m, got 0``); a check of the
+    model's own (a ``ValueError`` in a validator) keeps its words."""
+    values = dict(values)
+    try:
+        return model.model_validate(values)
+    except ValidationError as exc:
+        problems = [_problem(model, values, e) for e in exc.errors()]
+        raise ValueError(f"{experiment}: " + "; ".join(dict.fromkeys(problems))) from None
+
+
+def number_as_given(given, checked):
+    """``given`` where it is a plain number equal to the validated ``checked`` (an ``int``
+    stays an ``int``), else ``checked``: the settings records of earlier campaigns, and so
+    their run keys, hold ``2`` where the caller wrote 2, not ``2.0``."""
+    if (isinstance(given, int | float) and not isinstance(given, bool)
+            and checked is not None and given == checked):
+        return given
+    return checked
+
+
+def _problem(model: type[BaseModel], values: dict, e: dict) -> str:
+    name = str(e["loc"][0]) if e["loc"] else ""
+    if e["type"] == "value_error":  # the model's own check: its message as written
+        msg = str(e["ctx"]["error"]) if "ctx" in e else e["msg"]
+        return msg if not name or name in msg else f"{name}: {msg}"
+    fields = {(i.alias or n): (n, i) for n, i in model.model_fields.items()}
+    fields.update({n: (n, i) for n, i in model.model_fields.items()})
+    if name not in fields:
+        if e["type"] == "extra_forbidden":
+            return (f"unknown setting {name!r}; settings: "
+                    f"{', '.join(sorted(i.alias or n for n, i in model.model_fields.items()))}")
+        return f"{name}: {e['msg']}".lstrip(": ")
+    field_name, info = fields[name]
+    if e["type"] == "missing" and len(e["loc"]) == 1:
+        return f"{name} must be given ({allowed_values(field_name, info)})"
+    value = values.get(name, values.get(field_name, e.get("input")))
+    allowed = allowed_values(field_name, info)
+    if e["type"] in _NOT_A_NUMBER and field_types(info.annotation) == [float] \
+            and not allowed.startswith("a finite"):
+        allowed = "a number " + allowed
+    about = f" ({info.description})" if info.description else ""
+    return f"{name} must be {allowed}, got {value!r}{about}"
 
 
 def setting_threads(experiment: str, threads) -> int | None:
@@ -249,6 +381,13 @@ class Experiment:
     Subclasses implement ``_run(params, seed)`` returning a Result, accept ``quick:
     bool`` plus their own settings, and declare at class level what they offer:
 
+    * ``settings``: the pydantic model (an :class:`ExperimentSettings`) of the test's own
+      settings, each field with its bounds and a description; its name ends in its unit
+      (:data:`UNIT_SUFFIXES`: ``tilt_rate_deg_s``, ``needle_diameter_m``) unless it is a
+      boolean, a choice or a count. The constructor resolves the ``quick`` / standard
+      defaults and validates once through it (:meth:`validate_settings`); the base
+      class's arguments, ``threads`` (results do not depend on it) and ``plug_options``
+      (the composite's own settings) are not fields;
     * ``responses``: name → unit of every response the Result may carry;
     * ``curves``: name → :class:`Curve` of every curve it may carry; a ``{k}`` in a
       name stands for a key (``profile_{k}_r``: one per sector);
@@ -258,13 +397,29 @@ class Experiment:
       ``plugdem run --set`` a path the test does not use.
 
     :meth:`run` checks the Result against ``responses`` and ``curves``: anything
-    undeclared raises :class:`UndeclaredOutputError`.
+    undeclared raises :class:`UndeclaredOutputError`. :meth:`settings_record` is what
+    makes a run key and goes into a Result's inputs.
     """
 
     name: ClassVar[str] = "experiment"
+    settings: ClassVar[type[BaseModel]] = ExperimentSettings
     responses: ClassVar[dict[str, str]] = {}
     curves: ClassVar[dict[str, Curve]] = {}
     parameters_used: ClassVar[tuple[str, ...]] = ()
+
+    @classmethod
+    def validate_settings(cls, values: Mapping[str, Any]) -> BaseModel:
+        """``values`` as this test's ``settings`` model, or a ValueError naming the
+        test, each wrong setting, what it allows and the value (:func:`validate_settings`)."""
+        return validate_settings(cls.name, cls.settings, values)
+
+    def _keep_settings(self, cfg: BaseModel) -> None:
+        """Keep the validated ``cfg`` (``self._cfg``) and set each of its fields as a
+        public attribute, under its alias where it has one: the keys of
+        :meth:`settings_record`."""
+        for k, v in cfg.model_dump(by_alias=True).items():
+            setattr(self, k, v)
+        self._cfg = cfg
 
     @classmethod
     def uses_parameter(cls, path: str) -> bool:
@@ -314,8 +469,11 @@ class Experiment:
         self.plots = plots
         self.progress = progress
 
-    def settings(self) -> dict[str, Any]:
-        """The settings that define this experiment (for run keys and records)."""
+    def settings_record(self) -> dict[str, Any]:
+        """The settings that define this experiment, as recorded: the preset, ``quick``
+        and every public attribute the constructor set (run keys, the store's configs, a
+        Result's inputs). Its keys and values are those of earlier campaigns: a resumed
+        campaign finds its runs by them."""
         out = {}
         for k, v in vars(self).items():
             if k.startswith("_") or k in ("out_dir", "vtk", "plots", "progress"):
@@ -330,7 +488,7 @@ class Experiment:
         self.check_result(result)
         result.wall_time_s = time.perf_counter() - t0
         result.seed = int(seed)
-        result.inputs = {"params": params, "settings": self.settings()}
+        result.inputs = {"params": params, "settings": self.settings_record()}
         if self.out_dir:
             result.save(self.out_dir)
         return result

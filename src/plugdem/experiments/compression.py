@@ -48,8 +48,10 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Literal, get_args
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from plugdem.build.composite import SPECIMEN_PARAMETERS, PlugSpecimen, plug
 from plugdem.engine.motion import Translate
@@ -57,21 +59,22 @@ from plugdem.experiments.base import (
     BREAK_CURVES,
     Curve,
     Experiment,
+    ExperimentSettings,
     Response,
     Result,
     break_curves,
     register,
-    setting_number,
     setting_plug_options,
     setting_threads,
     wall_material,
 )
 from plugdem.experiments.figures import draw_bond_breaks, save_figure
-from plugdem.experiments.yield_point import METHODS, find_yield, plot_yield
+from plugdem.experiments.yield_point import YieldMethod, find_yield, plot_yield
 from plugdem.geometry.mesh import rotation_matrix
 from plugdem.presets import Preset, as_preset, expand_aliases, simulation_from
 
-SUPPORTS = ("inclined", "upright")
+Support = Literal["inclined", "upright"]
+SUPPORTS = get_args(Support)
 
 #: quick: the quick composite (particles × 2.5), a fast platen, 6 mm of travel (past the
 #: quick composite's yield at ≈ 5 mm); standard: the full-size composite (≈ 20k
@@ -92,11 +95,54 @@ PLUG_ON_STEEL_PARAMETERS = (*SPECIMEN_PARAMETERS, *wall_material("steel"),
                             "interactions.root-steel.*", "interactions.substrate-steel.*")
 
 
+class CompressionSettings(ExperimentSettings):
+    """The settings of :class:`Compression` (SI units; the module docstring has the rig).
+    ``platen_speed_m_s``, ``max_displacement_m`` and ``relax_time_s`` have no default
+    here: the constructor takes them from :data:`QUICK` or :data:`STANDARD`."""
+
+    support: Support = Field(
+        "inclined", description="the plug on a lateral face on the inclined platform, or "
+                                "on its bottom face")
+    platen_speed_m_s: float = Field(gt=0, le=1.0, description="top platen speed, m/s; at "
+                                    "most 1 m/s to stay quasi-static")
+    max_displacement_m: float = Field(gt=0, le=0.03, description="platen travel beyond the "
+                                      "specimen's top, m; the plug is 18–32 mm thick")
+    relax_time_s: float = Field(gt=0, description="relaxation on the support before "
+                                "loading, s")
+    initial_gap_m: float = Field(0.5e-3, gt=0, description="platen start above the highest "
+                                 "sphere, m")
+    platform_inclination_deg: float | None = Field(
+        None, ge=0.0, lt=45.0, description="the inclined support's angle, deg; None: 2α of "
+                                           "the cell")
+    sample_every_m: float = Field(5e-6, gt=0, description="platen travel between force "
+                                  "samples, m")
+    relax_damping: float = Field(0.5, ge=0.0, lt=1.0, description="Cundall local damping "
+                                 "while relaxing")
+    local_damping: float = Field(0.0, ge=0.0, lt=1.0, description="Cundall local damping "
+                                 "during the test")
+    fit_degree: int = Field(6, ge=2, le=12, description="degree of the F(δ) polynomial")
+    yield_method: YieldMethod = Field(
+        "slope_fraction", description="how plugdem.experiments.yield_point.find_yield "
+                                      "finds the yield point")
+    slope_fraction: float = Field(0.5, gt=0.0, lt=1.0, description="yield where the slope "
+                                  "has fallen to this × the elastic slope")
+    linear_fraction: float = Field(0.8, gt=0.0, le=1.0, description="the linear stage "
+                                   "starts where the slope first reaches this × the elastic "
+                                   "slope")
+
+    @model_validator(mode="after")
+    def _inclination_needs_the_platform(self):
+        if self.platform_inclination_deg is not None and self.support != "inclined":
+            raise ValueError("platform_inclination_deg applies to support='inclined' only")
+        return self
+
+
 @register("compression")
 class Compression(Experiment):
     """Compression of the plug composite (see the module docstring).
 
-    Settings (SI units; ``None`` → the quick or standard value):
+    Settings (the fields of :class:`CompressionSettings`, SI units; ``None`` → the quick
+    or standard value):
         support: ``"inclined"`` (default) or ``"upright"``.
         platen_speed_m_s: top platen speed (quick 0.1, standard 0.01 m/s).
         max_displacement_m: platen travel beyond the specimen's top (quick 6 mm,
@@ -133,6 +179,7 @@ class Compression(Experiment):
     # support and platen are steel. The support's angle follows cell.* but the plug
     # does not (it is the preset's): cell.* is not a parameter of this test
     parameters_used = PLUG_ON_STEEL_PARAMETERS
+    settings = CompressionSettings
 
     def __init__(self, *, support: str = "inclined", platen_speed_m_s: float | None = None,
                  max_displacement_m: float | None = None, relax_time_s: float | None = None,
@@ -143,51 +190,16 @@ class Compression(Experiment):
                  linear_fraction: float = 0.8, plug_options: dict | None = None,
                  threads: int | None = None, **kw):
         super().__init__(**kw)
-        if support not in SUPPORTS:
-            raise ValueError(f"compression: support must be one of {list(SUPPORTS)}, "
-                             f"got {support!r}")
-        self.support = support
-        base = dict(QUICK if self.quick else STANDARD)
-        for name, val in (("platen_speed_m_s", platen_speed_m_s),
-                          ("max_displacement_m", max_displacement_m),
-                          ("relax_time_s", relax_time_s)):
-            base[name] = base[name] if val is None else setting_number("compression", name, val)
-        if base["max_displacement_m"] > 0.03:
-            raise ValueError(f"compression: max_displacement_m must be ≤ 0.03 m (the plug is "
-                             f"18–32 mm thick), got {base['max_displacement_m']!r}")
-        if base["platen_speed_m_s"] > 1.0:
-            raise ValueError("compression: platen_speed_m_s must be ≤ 1 m/s to stay "
-                             f"quasi-static, got {base['platen_speed_m_s']!r}")
-        self.platen_speed_m_s = base["platen_speed_m_s"]
-        self.max_displacement_m = base["max_displacement_m"]
-        self.relax_time_s = base["relax_time_s"]
-        self.initial_gap_m = setting_number("compression", "initial_gap_m", initial_gap_m)
-        if platform_inclination_deg is not None:
-            if support != "inclined":
-                raise ValueError("compression: platform_inclination_deg applies to "
-                                 "support='inclined' only")
-            setting_number("compression", "platform_inclination_deg", platform_inclination_deg,
-                           0.0, 45.0, lo_open=False, hi_open=True)
-        self.platform_inclination_deg = (None if platform_inclination_deg is None
-                                         else float(platform_inclination_deg))
-        self.sample_every_m = setting_number("compression", "sample_every_m", sample_every_m)
-        self.relax_damping, self.local_damping = (
-            setting_number("compression", name, val, 0.0, 1.0, lo_open=False, hi_open=True)
-            for name, val in (("relax_damping", relax_damping),
-                              ("local_damping", local_damping)))
-        if yield_method not in METHODS:
-            raise ValueError(f"compression: yield_method must be one of {list(METHODS)}, "
-                             f"got {yield_method!r}")
-        if not (isinstance(fit_degree, int) and 2 <= fit_degree <= 12):
-            raise ValueError(f"compression: fit_degree must be an integer in 2..12, "
-                             f"got {fit_degree!r}")
-        slope = setting_number("compression", "slope_fraction", slope_fraction, 0.0, 1.0,
-                               hi_open=True)
-        linear = setting_number("compression", "linear_fraction", linear_fraction, 0.0, 1.0)
-        self.fit_degree = int(fit_degree)
-        self.yield_method = yield_method
-        self.slope_fraction = slope
-        self.linear_fraction = linear
+        default = QUICK if self.quick else STANDARD
+        given = dict(platen_speed_m_s=platen_speed_m_s, max_displacement_m=max_displacement_m,
+                     relax_time_s=relax_time_s)
+        cfg = self.validate_settings(dict(
+            support=support, **{k: default[k] if v is None else v for k, v in given.items()},
+            initial_gap_m=initial_gap_m, platform_inclination_deg=platform_inclination_deg,
+            sample_every_m=sample_every_m, relax_damping=relax_damping,
+            local_damping=local_damping, fit_degree=fit_degree, yield_method=yield_method,
+            slope_fraction=slope_fraction, linear_fraction=linear_fraction))
+        self._keep_settings(cfg)
         self.plug_options = setting_plug_options("compression", plug_options)
         self._threads = setting_threads("compression", threads)
 

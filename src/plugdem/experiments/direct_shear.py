@@ -58,7 +58,7 @@ import warnings
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from plugdem.build.cache import cached
 from plugdem.build.fill import fill
@@ -68,8 +68,10 @@ from plugdem.engine.integrate import rayleigh_time
 from plugdem.engine.motion import Servo, Translate, trapezoid
 from plugdem.engine.simulation import Simulation
 from plugdem.experiments.base import (
+    DIMENSIONLESS,
     Curve,
     Experiment,
+    ExperimentSettings,
     Response,
     Result,
     check_output_dir,
@@ -104,10 +106,8 @@ STANDARD = {"diameter_mm": 61.8, "height_mm": 20.0, "n_segments": 48, "particle_
             "servo_max_speed_mm_s": 100.0}
 
 
-class DirectShearSettings(BaseModel):
+class DirectShearSettings(ExperimentSettings):
     """Validated settings of :class:`DirectShear` (mm, kPa, s)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     diameter_mm: float = Field(gt=0, le=500)
     height_mm: float = Field(gt=0, le=200)
@@ -130,6 +130,7 @@ class DirectShearSettings(BaseModel):
     settle_time_s: float = Field(gt=0)
     settle_ke_ratio: float = Field(default=1e-5, gt=0)
     solid_fraction_guess: float = Field(default=0.69, gt=0.2, le=1.2,
+                                        json_schema_extra=DIMENSIONLESS,
                                         description="solid fraction (Σ sphere volumes / "
                                                     "volume) under the preparation stress")
     preparation_height_factor: float = Field(default=1.2, ge=1.0, le=3.0,
@@ -147,6 +148,16 @@ class DirectShearSettings(BaseModel):
         if len(set(v)) != len(v):
             raise ValueError(f"normal stresses must be distinct, got {list(v)}")
         return tuple(float(s) for s in v)
+
+    @model_validator(mode="after")
+    def _fits_the_box(self):
+        if self.gap_mm >= self.height_mm / 2:
+            raise ValueError(f"gap_mm={self.gap_mm} must be below half the specimen height "
+                             f"({self.height_mm / 2} mm)")
+        if self.shear_displacement_mm > self.diameter_mm / 4:
+            raise ValueError(f"shear_displacement_mm={self.shear_displacement_mm} must be at "
+                             f"most a quarter of the box diameter ({self.diameter_mm / 4} mm)")
+        return self
 
 
 def overlap_area_m2(radius_m: float, offset_m) -> np.ndarray:
@@ -237,6 +248,7 @@ class DirectShear(Experiment):
               "plate_height_mm_{k}": Curve("mm", "loading-plate height"),
               "time_s_{k}": Curve("s", "time since shearing started")}
     parameters_used = SUBSTRATE_BED_PARAMETERS
+    settings = DirectShearSettings
 
     def __init__(self, *, diameter_mm: float | None = None, height_mm: float | None = None,
                  gap_mm: float = 0.5, n_segments: int | None = None,
@@ -261,25 +273,16 @@ class DirectShear(Experiment):
         resolved = {k: (defaults[k] if v is None else v) for k, v in given.items()}
         if isinstance(normal_stresses_kpa, int | float):
             normal_stresses_kpa = (normal_stresses_kpa,)
-        cfg = DirectShearSettings(
+        cfg = self.validate_settings(dict(
             gap_mm=gap_mm, normal_stresses_kpa=tuple(normal_stresses_kpa),
             shear_displacement_mm=shear_displacement_mm, bonded=bonded, bond_stage=bond_stage,
             area_correction=area_correction, servo_gain_factor=servo_gain_factor,
             preparation_stress_kpa=preparation_stress_kpa,
-            dt_rayleigh_fraction=dt_rayleigh_fraction,
-            smoothing_mm=smoothing_mm,
+            dt_rayleigh_fraction=dt_rayleigh_fraction, smoothing_mm=smoothing_mm,
             probe_every_steps=probe_every_steps, settle_ke_ratio=settle_ke_ratio,
             solid_fraction_guess=solid_fraction_guess,
-            preparation_height_factor=preparation_height_factor, **resolved)
-        if cfg.gap_mm >= cfg.height_mm / 2:
-            raise ValueError(f"gap_mm={cfg.gap_mm} must be below half the specimen height "
-                             f"({cfg.height_mm / 2} mm)")
-        if cfg.shear_displacement_mm > cfg.diameter_mm / 4:
-            raise ValueError(f"shear_displacement_mm={cfg.shear_displacement_mm} must be at most "
-                             f"a quarter of the box diameter ({cfg.diameter_mm / 4} mm)")
-        for k, v in cfg.model_dump().items():
-            setattr(self, k, v)
-        self._cfg = cfg
+            preparation_height_factor=preparation_height_factor, **resolved))
+        self._keep_settings(cfg)
         # this configuration's responses: one peak per normal stress
         self.responses = {"friction_angle_deg": "deg", "cohesion_kpa": "kPa",
                           "mohr_coulomb_r2": "1",
@@ -665,8 +668,8 @@ class DirectShear(Experiment):
                                                                    "direct_shear.png"))
         return result
 
-    def settings(self) -> dict[str, Any]:
-        out = super().settings()
+    def settings_record(self) -> dict[str, Any]:
+        out = super().settings_record()
         out.pop("responses", None)  # derived from normal_stresses_kpa
         return out
 

@@ -33,8 +33,10 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Literal, get_args
 
 import numpy as np
+from pydantic import Field
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -43,11 +45,11 @@ from plugdem.experiments.base import (
     BREAK_CURVES,
     Curve,
     Experiment,
+    ExperimentSettings,
     Response,
     Result,
     break_curves,
     register,
-    setting_number,
     setting_plug_options,
     setting_threads,
 )
@@ -55,9 +57,30 @@ from plugdem.experiments.compression import PLUG_ON_STEEL_PARAMETERS
 from plugdem.experiments.figures import draw_bond_breaks, legend_of, save_figure
 from plugdem.presets import as_preset, simulation_from
 
-ORIENTATIONS = ("upright", "inverted")
+Orientation = Literal["upright", "inverted"]
+ORIENTATIONS = get_args(Orientation)
 QUICK = dict(duration_s=0.03)
 STANDARD = dict(duration_s=0.06)
+
+
+class DropSettings(ExperimentSettings):
+    """The settings of :class:`Drop` (SI units; see the module docstring).
+    ``duration_s`` has no default here: the constructor takes it from :data:`QUICK` or
+    :data:`STANDARD`."""
+
+    drop_height_m: float = Field(0.3, gt=0.0, le=5.0, description="height of the free "
+                                 "fall, m")
+    orientation: Orientation = Field("upright", description="bottom face down (upright) or "
+                                                            "top face down (inverted)")
+    start_gap_m: float = Field(0.5e-3, ge=0.0, le=0.01, description="the lowest sphere "
+                               "above the plate at the start, m")
+    duration_s: float = Field(gt=0.0, le=2.0, description="simulated time after the "
+                              "start, s")
+    intact_max_mass_loss_percent: float = Field(
+        5.0, gt=0.0, le=100.0, description="intact: substrate mass lost below this, %")
+    intact_min_root_fraction: float = Field(
+        0.95, gt=0.0, le=1.0, description="intact: at least this fraction of the root's "
+                                          "mass in the main body")
 
 
 def bond_components(n_particles: int, bonds_ij: np.ndarray, masses: np.ndarray
@@ -86,10 +109,10 @@ def _intact_bond_index_pairs(sim) -> tuple[np.ndarray, np.ndarray]:
 class Drop(Experiment):
     """Drop test of the plug composite (see the module docstring).
 
-    Settings: drop_height_m (0.3 m), orientation (``"upright"`` | ``"inverted"``),
-    start_gap_m (0.5 mm), duration_s (quick 0.03 s, standard 0.06 s),
-    intact_max_mass_loss_percent (5), intact_min_root_fraction (0.95), plug_options
-    (composite settings, as in :class:`plugdem.experiments.compression.Compression`),
+    Settings (the fields of :class:`DropSettings`): drop_height_m (0.3 m), orientation
+    (``"upright"`` | ``"inverted"``), start_gap_m (0.5 mm), duration_s (quick 0.03 s,
+    standard 0.06 s), intact_max_mass_loss_percent (5), intact_min_root_fraction (0.95),
+    plug_options (composite settings, as in :class:`plugdem.experiments.compression.Compression`),
     threads.
     """
 
@@ -105,6 +128,7 @@ class Drop(Experiment):
               "final_radii": Curve("m", "their radii"),
               "final_in_main_body": Curve("bool", "whether each is in the main body")}
     parameters_used = PLUG_ON_STEEL_PARAMETERS
+    settings = DropSettings
 
     def __init__(self, *, drop_height_m: float = 0.3, orientation: str = "upright",
                  start_gap_m: float = 0.5e-3, duration_s: float | None = None,
@@ -112,22 +136,12 @@ class Drop(Experiment):
                  intact_min_root_fraction: float = 0.95, plug_options: dict | None = None,
                  threads: int | None = None, **kw):
         super().__init__(**kw)
-        self.drop_height_m = setting_number("drop", "drop_height_m", drop_height_m, 0.0, 5.0,
-                                            unit=" m")
-        if orientation not in ORIENTATIONS:
-            raise ValueError(f"drop: orientation must be one of {list(ORIENTATIONS)}, "
-                             f"got {orientation!r}")
-        self.orientation = orientation
-        self.start_gap_m = setting_number("drop", "start_gap_m", start_gap_m, 0.0, 0.01,
-                                          lo_open=False, unit=" m")
-        self.duration_s = setting_number(
-            "drop", "duration_s",
-            (QUICK if self.quick else STANDARD)["duration_s"] if duration_s is None
-            else duration_s, 0.0, 2.0, unit=" s")
-        self.intact_max_mass_loss_percent = setting_number(
-            "drop", "intact_max_mass_loss_percent", intact_max_mass_loss_percent, 0.0, 100.0)
-        self.intact_min_root_fraction = setting_number(
-            "drop", "intact_min_root_fraction", intact_min_root_fraction, 0.0, 1.0)
+        cfg = self.validate_settings(dict(
+            drop_height_m=drop_height_m, orientation=orientation, start_gap_m=start_gap_m,
+            duration_s=(QUICK if self.quick else STANDARD)["duration_s"] if duration_s is None
+            else duration_s, intact_max_mass_loss_percent=intact_max_mass_loss_percent,
+            intact_min_root_fraction=intact_min_root_fraction))
+        self._keep_settings(cfg)
         self.plug_options = setting_plug_options("drop", plug_options)
         self._threads = setting_threads("drop", threads)
 

@@ -37,8 +37,10 @@ from __future__ import annotations
 import copy
 import math
 import time as _time
+from typing import Literal
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from plugdem.build.cache import cached
 from plugdem.build.fill import fill
@@ -47,10 +49,13 @@ from plugdem.build.regions import CylinderRegion
 from plugdem.build.settle import energy_scale
 from plugdem.engine.motion import Translate
 from plugdem.experiments.base import (
+    DIMENSIONLESS,
     Curve,
     Experiment,
+    ExperimentSettings,
     Response,
     Result,
+    number_as_given,
     register,
     wall_material,
 )
@@ -149,6 +154,84 @@ def substrate_model(pre: dict, rolling_model: str | None = None) -> str:
             f"mu_s {inter.static_friction:g}, mu_r {inter.rolling_friction:g})")
 
 
+class ReposeSettings(ExperimentSettings):
+    """The settings of :class:`Repose` (SI units; see the module docstring). The rig's
+    lengths and speeds are given and recorded under their earlier names (the aliases:
+    ``cylinder_radius``, ``lift_speed``, …, in ``Repose.geometry``); those left None take
+    the method's :data:`QUICK` or :data:`STANDARD` value, as do ``rest_ke_ratio``,
+    ``max_rest_time_s`` (:data:`QUICK_REST`, :data:`STANDARD_REST`) and ``require_rest``
+    (quick: False)."""
+
+    method: Literal["funnel", "lifting_cylinder"] = Field(
+        "funnel", description="how the pile is made")
+    n_particles: int | None = Field(None, gt=0, description="spheres in the fill")
+    rolling_model: Literal["edem_standard", "cdt", "epsd", "none"] | None = Field(
+        None, description="the rolling model of every pair; None: the preset's")
+    cylinder_radius_m: float | None = Field(None, gt=0.0, alias="cylinder_radius",
+                                            description="the lifting cylinder's radius, m")
+    lift_speed_m_s: float | None = Field(None, gt=0.0, alias="lift_speed",
+                                         description="the cylinder's lifting speed, m/s")
+    funnel_top_diameter_m: float | None = Field(None, gt=0.0, alias="funnel_top_diameter",
+                                                description="the funnel's top diameter, m")
+    funnel_outlet_diameter_m: float | None = Field(
+        None, gt=0.0, alias="funnel_outlet_diameter", description="the funnel's outlet "
+        f"diameter, m; at least {MIN_OUTLET_DIAMETERS:g} × the largest sphere")
+    funnel_height_m: float | None = Field(None, gt=0.0, alias="funnel_height",
+                                          description="the funnel's height, m")
+    drop_height_m: float | None = Field(None, gt=0.0, alias="drop_height",
+                                        description="the outlet's height above the tray, m")
+    tray_diameter_m: float | None = Field(None, gt=0.0, alias="tray_diameter",
+                                          description="side of the square tray, m")
+    size_scale: float | None = Field(None, gt=0.0, description="multiplier of the preset's "
+                                     "sphere diameters")
+    rest_ke_ratio: float = Field(gt=0.0, description="at rest below this kinetic energy over "
+                                 "Σ m g d̄")
+    max_rest_time_s: float = Field(gt=0.0, description="longest wait for rest, s")
+    require_rest: bool = Field(description="a pile not at rest is an error; else it is "
+                                           "reported as not valid")
+    funnel_lift_speed_m_s: float | None = Field(
+        None, gt=0.0, le=1.0, alias="funnel_lift_speed", description="funnel only: lift "
+        "the funnel at this speed once the outlet opens, m/s; None: it stays")
+    shape_tolerance_d: float = Field(0.05, gt=0.0, description="rest by shape: the surface "
+                                     "moved less than this, mean diameters")
+    shape_window_s: float = Field(0.3, gt=0.0, description="rest by shape: over this "
+                                  "long, s")
+    shape_ke_ratio: float = Field(1e-4, gt=0.0, description="rest by shape: with the "
+                                  "kinetic-energy ratio below this")
+    max_left_in_funnel: float = Field(0.02, ge=0.0, lt=1.0,
+                                      json_schema_extra=DIMENSIONLESS, description=(
+                                          "clogged: a larger fraction of the spheres "
+                                          "still in the funnel"))
+    min_particles_on_tray: int = Field(300, ge=10, description="fewer spheres on the tray "
+                                       "make no pile")
+    max_sector_sd_deg: float = Field(12.0, gt=0.0, description="no cone: a larger spread "
+                                     "of the sectors' angles, deg")
+    n_sectors: int = Field(8, ge=1, description="sectors the pile's angle is measured in")
+    flank: tuple[float, float] = Field(
+        (0.2, 0.8), json_schema_extra=DIMENSIONLESS, description="the flank: between these "
+        "fractions of the pile's height, low and high")
+
+    @model_validator(mode="after")
+    def _for_the_method(self):
+        for name, info in type(self).model_fields.items():
+            key = info.alias or name
+            if (getattr(self, name) is not None and key in _ONE_METHOD
+                    and key not in STANDARD[self.method]):
+                raise ValueError(f"{key} does not apply to method {self.method!r}")
+        if self.funnel_lift_speed_m_s is not None and self.method != "funnel":
+            raise ValueError("funnel_lift_speed applies to method 'funnel' only")
+        lo, hi = self.flank
+        if not 0.0 <= lo < hi <= 1.0:
+            raise ValueError(f"flank must be two fractions of the pile's height, "
+                             f"0 ≤ low < high ≤ 1, got {self.flank!r}")
+        return self
+
+
+#: the rig's settings of one method only
+_ONE_METHOD = ("cylinder_radius", "lift_speed", "funnel_top_diameter",
+               "funnel_outlet_diameter", "funnel_height", "drop_height")
+
+
 class ReposeMeasurementError(RuntimeError):
     """The run did not produce a pile whose angle can be measured (clogged funnel, pile
     not at rest, too few spheres, no cone). A failed run, not a number."""
@@ -156,7 +239,8 @@ class ReposeMeasurementError(RuntimeError):
 
 @register("repose")
 class Repose(Experiment):
-    """Angle of repose of the substrate (see the module docstring)."""
+    """Angle of repose of the substrate (see the module docstring; the settings are the
+    fields of :class:`ReposeSettings`)."""
 
     responses = {"angle_of_repose_deg": "deg", "angle_of_repose_sd_deg": "deg",
                  "pile_height_mm": "mm"}
@@ -168,6 +252,7 @@ class Repose(Experiment):
     # interactions are set when the outlet opens; no bonds are made
     parameters_used = ("materials.substrate.*", *wall_material("steel"),
                        "interactions.substrate-substrate.*", "interactions.substrate-steel.*")
+    settings = ReposeSettings
 
     def __init__(self, *, method: str = "funnel", n_particles: int | None = None,
                  rolling_model: str | None = None, cylinder_radius: float | None = None,
@@ -182,62 +267,40 @@ class Repose(Experiment):
                  min_particles_on_tray: int = 300, max_sector_sd_deg: float = 12.0,
                  n_sectors: int = 8, flank=(0.2, 0.8), **kw):
         super().__init__(**kw)
-        if method not in STANDARD:
-            raise ValueError(f"repose: method must be one of {list(STANDARD)}, got {method!r}")
-        if rolling_model not in (None, "edem_standard", "cdt", "epsd", "none"):
-            raise ValueError(f"repose: rolling_model {rolling_model!r} is not a rolling model")
-        self.method = method
-        base = dict((QUICK if self.quick else STANDARD)[method])
+        rest = QUICK_REST if self.quick else STANDARD_REST
         given = dict(n_particles=n_particles, cylinder_radius=cylinder_radius,
                      lift_speed=lift_speed, funnel_top_diameter=funnel_top_diameter,
                      funnel_outlet_diameter=funnel_outlet_diameter, funnel_height=funnel_height,
                      drop_height=drop_height, tray_diameter=tray_diameter,
                      size_scale=size_scale)
+        cfg = self.validate_settings(dict(
+            method=method, rolling_model=rolling_model, **given,
+            rest_ke_ratio=rest["rest_ke_ratio"] if rest_ke_ratio is None else rest_ke_ratio,
+            max_rest_time_s=(rest["max_rest_time_s"] if max_rest_time_s is None
+                             else max_rest_time_s),
+            require_rest=(not self.quick) if require_rest is None else require_rest,
+            funnel_lift_speed=funnel_lift_speed, shape_tolerance_d=shape_tolerance_d,
+            shape_window_s=shape_window_s, shape_ke_ratio=shape_ke_ratio,
+            max_left_in_funnel=max_left_in_funnel,
+            min_particles_on_tray=min_particles_on_tray, max_sector_sd_deg=max_sector_sd_deg,
+            n_sectors=n_sectors, flank=flank))
+        self._cfg = cfg
+        checked = cfg.model_dump(by_alias=True)
+        self.method = cfg.method
+        # the rig as recorded since before the settings model: the method's defaults,
+        # then what was given (in the number type given: the run keys of earlier
+        # campaigns hold it)
+        base = dict((QUICK if self.quick else STANDARD)[method])
         for k, v in given.items():
             if v is not None:
-                if k not in base and k != "size_scale":
-                    raise ValueError(f"repose: {k} does not apply to method {method!r}")
-                if not v > 0:
-                    raise ValueError(f"repose: {k} must be > 0, got {v}")
-                base[k] = v
+                base[k] = number_as_given(v, checked[k])
         base.setdefault("size_scale", 1.0)
         self.geometry = base
-        self.rolling_model = rolling_model
-        rest = QUICK_REST if self.quick else STANDARD_REST
-        rest_ke_ratio = rest["rest_ke_ratio"] if rest_ke_ratio is None else rest_ke_ratio
-        max_rest_time_s = (rest["max_rest_time_s"] if max_rest_time_s is None
-                           else max_rest_time_s)
-        if not rest_ke_ratio > 0 or not max_rest_time_s > 0:
-            raise ValueError("repose: rest_ke_ratio and max_rest_time_s must be > 0")
-        self.rest_ke_ratio = float(rest_ke_ratio)
-        self.max_rest_time_s = float(max_rest_time_s)
-        self.require_rest = (not self.quick) if require_rest is None else bool(require_rest)
-        for name, val, ok, allowed in (
-                ("shape_tolerance_d", shape_tolerance_d, shape_tolerance_d > 0, "> 0"),
-                ("shape_window_s", shape_window_s, shape_window_s > 0, "> 0"),
-                ("shape_ke_ratio", shape_ke_ratio, shape_ke_ratio > 0, "> 0"),
-                ("max_left_in_funnel", max_left_in_funnel, 0 <= max_left_in_funnel < 1,
-                 "in [0, 1)"),
-                ("min_particles_on_tray", min_particles_on_tray, min_particles_on_tray >= 10,
-                 ">= 10"),
-                ("max_sector_sd_deg", max_sector_sd_deg, max_sector_sd_deg > 0, "> 0")):
-            if not ok:
-                raise ValueError(f"repose: {name} must be {allowed}, got {val!r}")
-        self.shape_tolerance_d = float(shape_tolerance_d)
-        self.shape_window_s = float(shape_window_s)
-        self.shape_ke_ratio = float(shape_ke_ratio)
-        self.max_left_in_funnel = float(max_left_in_funnel)
-        self.min_particles_on_tray = int(min_particles_on_tray)
-        self.max_sector_sd_deg = float(max_sector_sd_deg)
-        self.n_sectors = int(n_sectors)
-        self.flank = tuple(float(f) for f in flank)
-        if funnel_lift_speed is not None:
-            if method != "funnel":
-                raise ValueError("repose: funnel_lift_speed applies to method 'funnel' only")
-            if not 0 < funnel_lift_speed <= 1.0:
-                raise ValueError(f"repose: funnel_lift_speed must be in (0, 1] m/s, got "
-                                 f"{funnel_lift_speed!r}")
-        self.funnel_lift_speed = None if funnel_lift_speed is None else float(funnel_lift_speed)
+        for k in ("rolling_model", "rest_ke_ratio", "max_rest_time_s", "require_rest",
+                  "shape_tolerance_d", "shape_window_s", "shape_ke_ratio",
+                  "max_left_in_funnel", "min_particles_on_tray", "max_sector_sd_deg",
+                  "n_sectors", "flank", "funnel_lift_speed"):
+            setattr(self, k, checked[k])
         if method == "funnel":
             self._check_outlet()
 

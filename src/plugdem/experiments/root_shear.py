@@ -48,10 +48,11 @@ critical stresses.
 from __future__ import annotations
 
 import math
-from functools import partial
 from pathlib import Path
+from typing import Literal, get_args
 
 import numpy as np
+from pydantic import Field, model_validator
 from scipy.spatial import cKDTree
 
 from plugdem.engine.motion import Translate
@@ -59,11 +60,11 @@ from plugdem.experiments.base import (
     BREAK_CURVES,
     Curve,
     Experiment,
+    ExperimentSettings,
     Response,
     Result,
     break_curves,
     register,
-    setting_number,
     setting_threads,
     wall_material,
 )
@@ -76,8 +77,9 @@ from plugdem.presets import (
     simulation_from,
 )
 
-MODES = ("chain", "packed")
-CLAMPS = ("both", "one")
+Mode = Literal["chain", "packed"]
+Clamp = Literal["both", "one"]
+MODES, CLAMPS = get_args(Mode), get_args(Clamp)
 QUICK = dict(blade_speed_m_s=0.02)
 STANDARD = dict(blade_speed_m_s=1e-3)
 BOND_GAP_FRACTION = 0.05
@@ -149,18 +151,60 @@ def _time_step(pre: dict, spec, r: np.ndarray, pairs: np.ndarray) -> float:
     return min(0.2 * rayleigh_time(float(r.min()), mat.density, mat.G, mat.poisson), guide)
 
 
-_num = partial(setting_number, "root_shear")  # (name, value, lo, hi, lo_open=...)
+class RootShearSettings(ExperimentSettings):
+    """The settings of :class:`RootShear` (SI units; see the module docstring).
+    ``blade_speed_m_s`` has no default here: the constructor takes it from :data:`QUICK`
+    or :data:`STANDARD`."""
+
+    diameter_m: float = Field(1.15e-3, gt=0.0, le=0.02, description="root diameter, m")
+    length_m: float = Field(12e-3, gt=0.0, le=0.2, description="segment length, m")
+    mode: Mode = Field("chain", description="one sphere per cross-section, or hexagonal "
+                                            "cross-sections of smaller spheres")
+    sphere_diameter_m: float | None = Field(None, gt=0.0, le=0.02, description=(
+        "sphere diameter of mode='packed', at most diameter_m, m; None: diameter / 3"))
+    clamp: Clamp = Field("both", description="double shear (both ends clamped) or single "
+                                             "shear (the -x end)")
+    blade_width_m: float = Field(1e-3, gt=0.0, le=0.05, description="blade width along "
+                                 "the root, m")
+    clearance_m: float = Field(0.0, ge=0.0, le=0.05, description="gap between the blade's "
+                               "edge and the clamped spheres, m")
+    blade_gap_m: float = Field(0.05e-3, gt=0.0, le=0.005, description="blade start above "
+                               "the root, m")
+    blade_speed_m_s: float = Field(gt=0.0, le=1.0, description="blade speed, m/s")
+    max_displacement_m: float | None = Field(None, gt=0.0, le=0.05, description=(
+        "blade travel beyond first touch, m; None: 2 × diameter_m"))
+    sample_every_m: float = Field(2e-6, gt=0.0, le=1e-3, description="blade travel between "
+                                  "force samples, m")
+
+    @model_validator(mode="after")
+    def _fits(self):
+        if self.sphere_diameter_m is not None:
+            if self.mode != "packed":
+                raise ValueError("sphere_diameter_m applies to mode='packed' (a chain's "
+                                 "spheres have the root's diameter)")
+            if self.sphere_diameter_m > self.diameter_m:
+                raise ValueError(f"sphere_diameter_m = {self.sphere_diameter_m!r} m exceeds "
+                                 f"the root diameter {self.diameter_m!r} m; allowed 0 < "
+                                 "sphere_diameter_m ≤ diameter_m")
+        need = self.blade_width_m + 2 * self.clearance_m + 2 * self.diameter_m
+        if self.length_m < need:
+            raise ValueError(
+                f"length_m = {self.length_m} m is too short for the blade "
+                f"({self.blade_width_m} m) with clearance {self.clearance_m} m and a clamped "
+                f"diameter on each side; allowed length_m ≥ blade_width_m + 2 clearance_m "
+                f"+ 2 diameter_m = {need:g} m")
+        return self
 
 
 @register("root_shear")
 class RootShear(Experiment):
     """Single-root shear (see the module docstring).
 
-    Settings (SI units): diameter_m (1.15e-3), length_m (12e-3), mode (``"chain"`` |
-    ``"packed"``), sphere_diameter_m (packed: diameter/3), clamp (``"both"`` |
-    ``"one"``), blade_width_m (1e-3), clearance_m (0), blade_gap_m (0.05e-3),
-    blade_speed_m_s (quick 0.02, standard 1e-3 — the study's 1 mm/s),
-    max_displacement_m (2 × diameter), sample_every_m (2 µm), threads (1: a root
+    Settings (the fields of :class:`RootShearSettings`, SI units): diameter_m (1.15e-3),
+    length_m (12e-3), mode (``"chain"`` | ``"packed"``), sphere_diameter_m (packed:
+    diameter/3), clamp (``"both"`` | ``"one"``), blade_width_m (1e-3), clearance_m (0),
+    blade_gap_m (0.05e-3), blade_speed_m_s (quick 0.02, standard 1e-3 — the study's
+    1 mm/s), max_displacement_m (2 × diameter), sample_every_m (2 µm), threads (1: a root
     segment is too small to gain from threads).
     """
 
@@ -178,6 +222,7 @@ class RootShear(Experiment):
     parameters_used = ("materials.root.*", *wall_material("steel"),
                        "interactions.root-root.*", "interactions.root-steel.*",
                        "bonds.root-root.*", "contact_radius_scale.root")
+    settings = RootShearSettings
 
     def __init__(self, *, diameter_m: float = 1.15e-3, length_m: float = 12e-3,
                  mode: str = "chain", sphere_diameter_m: float | None = None,
@@ -186,37 +231,17 @@ class RootShear(Experiment):
                  max_displacement_m: float | None = None, sample_every_m: float = 2e-6,
                  threads: int | None = 1, **kw):
         super().__init__(**kw)
-        self.diameter_m = _num("diameter_m", diameter_m, 0.0, 0.02)
-        self.length_m = _num("length_m", length_m, 0.0, 0.2)
-        if mode not in MODES:
-            raise ValueError(f"root_shear: mode must be one of {list(MODES)}, got {mode!r}")
-        self.mode = mode
-        if sphere_diameter_m is not None:
-            if mode != "packed":
-                raise ValueError("root_shear: sphere_diameter_m applies to mode='packed' "
-                                 "(a chain's spheres have the root's diameter)")
-            _num("sphere_diameter_m", sphere_diameter_m, 0.0, self.diameter_m)
-        self.sphere_diameter_m = None if sphere_diameter_m is None else float(sphere_diameter_m)
-        if clamp not in CLAMPS:
-            raise ValueError(f"root_shear: clamp must be one of {list(CLAMPS)}, got {clamp!r}")
-        self.clamp = clamp
-        self.blade_width_m = _num("blade_width_m", blade_width_m, 0.0, 0.05)
-        self.clearance_m = _num("clearance_m", clearance_m, 0.0, 0.05, lo_open=False)
-        self.blade_gap_m = _num("blade_gap_m", blade_gap_m, 0.0, 0.005)
-        v = (QUICK if self.quick else STANDARD)["blade_speed_m_s"] if blade_speed_m_s is None \
-            else _num("blade_speed_m_s", blade_speed_m_s, 0.0, 1.0)
-        self.blade_speed_m_s = v
-        self.max_displacement_m = (2.0 * self.diameter_m if max_displacement_m is None else
-                                   _num("max_displacement_m", max_displacement_m, 0.0, 0.05))
-        self.sample_every_m = _num("sample_every_m", sample_every_m, 0.0, 1e-3)
+        cfg = self.validate_settings(dict(
+            diameter_m=diameter_m, length_m=length_m, mode=mode,
+            sphere_diameter_m=sphere_diameter_m, clamp=clamp, blade_width_m=blade_width_m,
+            clearance_m=clearance_m, blade_gap_m=blade_gap_m,
+            blade_speed_m_s=(QUICK if self.quick else STANDARD)["blade_speed_m_s"]
+            if blade_speed_m_s is None else blade_speed_m_s,
+            max_displacement_m=max_displacement_m, sample_every_m=sample_every_m))
+        self._keep_settings(cfg)
+        if cfg.max_displacement_m is None:
+            self.max_displacement_m = 2.0 * cfg.diameter_m
         self._threads = setting_threads("root_shear", threads)
-        if self.length_m < self.blade_width_m + 2 * self.clearance_m + 2 * self.diameter_m:
-            raise ValueError(
-                f"root_shear: length_m = {self.length_m} m is too short for the blade "
-                f"({self.blade_width_m} m) with clearance {self.clearance_m} m and a clamped "
-                f"diameter on each side; allowed length_m ≥ blade_width_m + 2 clearance_m "
-                f"+ 2 diameter_m = "
-                f"{self.blade_width_m + 2 * self.clearance_m + 2 * self.diameter_m:g} m")
 
     def _run(self, params, seed):
         pre = as_preset(self.preset).with_params(params)  # X1–X11 expand there

@@ -58,7 +58,7 @@ import warnings
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 from scipy.spatial import cKDTree
 
 from plugdem.build.box import add_box_planes
@@ -69,8 +69,10 @@ from plugdem.build.regions import BoxRegion
 from plugdem.engine.motion import Rotate
 from plugdem.engine.simulation import Simulation
 from plugdem.experiments.base import (
+    DIMENSIONLESS,
     Curve,
     Experiment,
+    ExperimentSettings,
     Response,
     Result,
     check_output_dir,
@@ -109,10 +111,8 @@ SUBSTRATE_BED_PARAMETERS = ("materials.substrate.*", *wall_material(STEEL),
                             "bonds.substrate-substrate.*", "contact_radius_scale.substrate")
 
 
-class SlideSettings(BaseModel):
+class SlideSettings(ExperimentSettings):
     """Validated settings of :class:`Slide` (lengths in mm, angles in degrees)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     bed_length_mm: float = Field(gt=0, le=500, description="bed length along the slope")
     bed_width_mm: float = Field(gt=0, le=500, description="bed width across the slope")
@@ -133,6 +133,7 @@ class SlideSettings(BaseModel):
     settle_time_s: float = Field(gt=0, description="longest settling of the fill (s)")
     settle_ke_ratio: float = Field(default=1e-5, gt=0)
     solid_fraction_guess: float = Field(default=0.6, gt=0.2, lt=0.74,
+                                        json_schema_extra=DIMENSIONLESS,
                                         description="settled solid fraction used to size "
                                                     "the fill")
 
@@ -245,6 +246,7 @@ class Slide(Experiment):
               "velocity_mm_s": Curve("mm/s", "the same in mm/s"),
               "particles_on_plate": Curve("count", "bed spheres still on the plate")}
     parameters_used = SUBSTRATE_BED_PARAMETERS
+    settings = SlideSettings
 
     def __init__(self, *, bed_length_mm: float | None = None, bed_width_mm: float | None = None,
                  bed_height_mm: float | None = None, particle_scale: float | None = None,
@@ -262,15 +264,13 @@ class Slide(Experiment):
                  "settle_time_s": settle_time_s, "sustain_s": sustain_s}
         defaults = QUICK if self.quick else STANDARD
         resolved = {k: (defaults[k] if v is None else v) for k, v in given.items()}
-        cfg = SlideSettings(max_angle_deg=max_angle_deg, bonded=bonded,
-                            displacement_threshold_d=displacement_threshold_d,
-                            velocity_threshold_mm_s=velocity_threshold_mm_s,
-                            downslope_margin_mm=downslope_margin_mm,
-                            sample_every_s=sample_every_s, settle_ke_ratio=settle_ke_ratio,
-                            solid_fraction_guess=solid_fraction_guess, **resolved)
-        for k, v in cfg.model_dump().items():
-            setattr(self, k, v)
-        self._cfg = cfg
+        self._keep_settings(self.validate_settings(dict(
+            max_angle_deg=max_angle_deg, bonded=bonded,
+            displacement_threshold_d=displacement_threshold_d,
+            velocity_threshold_mm_s=velocity_threshold_mm_s,
+            downslope_margin_mm=downslope_margin_mm, sample_every_s=sample_every_s,
+            settle_ke_ratio=settle_ke_ratio, solid_fraction_guess=solid_fraction_guess,
+            **resolved)))
         self._use_cache = bool(use_cache)
         self._threads = setting_threads("slide", threads)
         check_output_dir("slide", self.vtk, self.plots, self.out_dir)

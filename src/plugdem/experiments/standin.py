@@ -17,8 +17,28 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from pydantic import Field
 
-from plugdem.experiments.base import Curve, Experiment, Response, Result, register
+from plugdem.experiments.base import (
+    DIMENSIONLESS,
+    Curve,
+    Experiment,
+    ExperimentSettings,
+    Response,
+    Result,
+    number_as_given,
+    register,
+)
+
+
+class StandInSettings(ExperimentSettings):
+    """The settings of :class:`StandIn` (see the module docstring)."""
+
+    noise_deg: float = Field(0.05, ge=0.0, alias="noise", description="standard deviation "
+                             "of the Gaussian noise on y1 and y2, deg")
+    fail_above: float | None = Field(None, json_schema_extra=DIMENSIONLESS, description=(
+        "a run fails where x.a, a pure number, is above it; None: none fails"))
+    sleep_s: float = Field(0.0, ge=0.0, description="how long each run takes, s")
 
 
 @register("standin")
@@ -27,15 +47,14 @@ class StandIn(Experiment):
     curves = {"t": Curve("s", "sample times (0 … 1)"),
               "y": Curve("deg", "a constant signal equal to y1")}
     parameters_used = ("x.a", "x.b", "x.c")
+    settings = StandInSettings
 
     def __init__(self, *, noise: float = 0.05, fail_above: float | None = None,
                  sleep_s: float = 0.0, **kw):
         super().__init__(**kw)
-        if noise < 0:
-            raise ValueError(f"noise must be ≥ 0, got {noise}")
-        self.noise = float(noise)
-        self.fail_above = fail_above
-        self.sleep_s = float(sleep_s)
+        self._keep_settings(self.validate_settings(
+            {"noise": noise, "fail_above": fail_above, "sleep_s": sleep_s}))
+        self.fail_above = number_as_given(fail_above, self._cfg.fail_above)
 
     @staticmethod
     def truth(a: float, b: float, c: float) -> tuple[float, float]:

@@ -68,10 +68,10 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field
 from scipy.ndimage import uniform_filter1d
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -81,6 +81,7 @@ from plugdem.experiments.base import (
     BREAK_CURVES,
     Curve,
     Experiment,
+    ExperimentSettings,
     Response,
     Result,
     register,
@@ -119,10 +120,8 @@ NEEDLE_CLEARANCE_M = 0.2e-3
 NEEDLE_ABOVE_M = 0.02
 
 
-class TransplantSettings(BaseModel):
+class TransplantSettings(ExperimentSettings):
     """The gripper, its motion and the rig (SI units; see the module docstring)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     n_needles: int = Field(4, ge=0, le=4, description="0: a control run without gripper")
     needle_diameter_m: float = Field(2.0e-3, ge=0.5e-3, le=5e-3)
@@ -166,17 +165,6 @@ class TransplantSettings(BaseModel):
 SETTING_PARAMETERS = tuple(numeric_fields(TransplantSettings))
 #: the preset table of gripper settings (and the prefix of setting parameters)
 PRESET_TABLE = "transplant"
-
-
-def _validated(values: dict[str, Any]) -> TransplantSettings:
-    try:
-        return TransplantSettings(**values)
-    except ValidationError as exc:
-        problems = []
-        for e in exc.errors():
-            where = ".".join(str(p) for p in e["loc"])
-            problems.append(f"{where}: {e['msg']} (got {e.get('input')!r})")
-        raise ValueError("transplant: " + "; ".join(problems)) from None
 
 
 # ------------------------------------------------------------------------- the gripper
@@ -407,6 +395,7 @@ class Transplant(Experiment):
                        f"interactions.root-{TRAY_MATERIAL}.*",
                        f"interactions.substrate-{TRAY_MATERIAL}.*",
                        *(f"{PRESET_TABLE}.{k}" for k in SETTING_PARAMETERS))
+    settings = TransplantSettings
 
     def __init__(self, *, plug_options: dict | None = None, threads: int | None = None,
                  **kw):
@@ -422,19 +411,18 @@ class Transplant(Experiment):
         pre = self._preset()
         _check_preset(pre)
         given = {k: v for k, v in given.items() if v is not None}
-        self._settings = _validated({**(QUICK if self.quick else STANDARD),
-                                     **(pre.get(PRESET_TABLE) or {}), **given})
+        cfg = self.validate_settings({**(QUICK if self.quick else STANDARD),
+                                      **(pre.get(PRESET_TABLE) or {}), **given})
         # the preset a run's parameters apply to: its [transplant] table holds these
         # settings, so a transplant.<setting> parameter is resolved, checked and set by
         # Preset.with_params like any other path
         table = pre.to_dict()
-        table[PRESET_TABLE] = self._settings.model_dump(exclude_none=True)
+        table[PRESET_TABLE] = cfg.model_dump(exclude_none=True)
         self._run_preset = Preset.from_dict(table, pre.source)
-        for k, v in self._settings.model_dump().items():
-            setattr(self, k, v)
+        self._keep_settings(cfg)
         self.plug_options = setting_plug_options("transplant", plug_options)
         self._threads = setting_threads("transplant", threads)
-        check_gripper(self._settings, pre["cell"])
+        check_gripper(cfg, pre["cell"])
 
     # ------------------------------------------------------------------ set-up
     def _preset(self) -> Preset:

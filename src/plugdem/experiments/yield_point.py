@@ -34,11 +34,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.polynomial import Polynomial
 
-METHODS = ("slope_fraction", "max_curvature")
+YieldMethod = Literal["slope_fraction", "max_curvature"]
+METHODS = get_args(YieldMethod)
 #: ``max_curvature``: the least bend that counts, |F''| × range / k_e
 BEND_MIN_RELATIVE = 1e-3
 

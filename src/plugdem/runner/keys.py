@@ -1,8 +1,8 @@
 """Run keys and seeds: what makes two runs "the same run".
 
 A run's key is the SHA-256 of a canonical JSON document holding the experiment name,
-its settings (``Experiment.settings()``, which includes the preset), every parameter
-value (fixed ones included), the seed and the plugdem version. Equal keys mean equal
+its settings (``Experiment.settings_record()``, which includes the preset), every
+parameter value (fixed ones included), the seed and the plugdem version. Equal keys mean equal
 results (experiments are deterministic for equal inputs), so a finished run with the
 same key is never repeated. Floats are written with ``repr`` (shortest round-trip form),
 so the key changes when any input changes by one ulp and never otherwise.

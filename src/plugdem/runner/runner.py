@@ -1,7 +1,7 @@
 """The runner: turns design points into recorded runs.
 
 :class:`ExperimentConfig` is one experiment with its constructor settings (built once
-here to validate them and to read ``Experiment.settings()`` for the run keys).
+here to validate them and to read ``Experiment.settings_record()`` for the run keys).
 :meth:`Runner.run` takes the runs a stage needs, looks each key up in the store, skips
 the finished ones, records the others (``pending`` → ``running``) *before* handing them
 to the executor, and records each outcome as it arrives. It returns one record per
@@ -27,7 +27,7 @@ class ExperimentConfig:
 
     experiment: str
     kwargs: dict[str, Any]
-    settings: dict[str, Any]  # Experiment.settings() of the constructed instance
+    settings: dict[str, Any]  # Experiment.settings_record() of the constructed instance
     settings_hash: str
 
     @classmethod
@@ -37,7 +37,7 @@ class ExperimentConfig:
         from plugdem.experiments.base import get_experiment
 
         instance = get_experiment(experiment)(**dict(kwargs))
-        settings = instance.settings()
+        settings = instance.settings_record()
         return cls(experiment, dict(kwargs), settings, settings_hash(experiment, settings))
 
 

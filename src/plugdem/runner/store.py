@@ -15,7 +15,8 @@ Schema (``SCHEMA_VERSION`` 1; documented for readers such as ``plugdem report`` 
     ``updated_at``, ``state`` (``running``, ``done``, ``stopped``,
     ``verification_failed``, ``interrupted``, ``rebuilt``), ``message``.
 ``configs(settings_hash, experiment, settings)``
-    Each experiment configuration once: settings as JSON (``Experiment.settings()``).
+    Each experiment configuration once: settings as JSON
+    (``Experiment.settings_record()``).
 ``runs(key, block, stage, point, experiment, settings_hash, params, seed, status,
 responses, error, wall_s, artefacts, worker, attempts, created_at, submitted_at,
 started_at, finished_at)``
