@@ -102,23 +102,6 @@ def _interval(lo: float, hi: float, lo_open: bool, hi_open: bool) -> str:
     return f"in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
 
 
-def setting_number(experiment: str, name: str, value, lo: float = 0.0, hi: float = math.inf,
-                   *, lo_open: bool = True, hi_open: bool = False, unit: str = "") -> float:
-    """``value`` as a finite float inside the interval from ``lo`` to ``hi`` (open or
-    closed at each end), or a ValueError naming the experiment, the setting, the allowed
-    interval (with ``unit``, e.g. ``" m"``) and the value given."""
-    allowed = _interval(lo, hi, lo_open, hi_open) + unit
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{experiment}: {name} must be a number {allowed}, "
-                         f"got {value!r}") from None
-    inside = (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-    if not (math.isfinite(v) and inside):
-        raise ValueError(f"{experiment}: {name} must be {allowed}, got {value!r}")
-    return v
-
-
 class ExperimentSettings(BaseModel):
     """Base of an experiment's settings model (``Experiment.settings``): unknown keys,
     inf and NaN are refused; a field with an ``alias`` (a keyword kept from before the
@@ -171,7 +154,7 @@ def field_types(annotation) -> list:
 
 
 def allowed_values(name: str, info) -> str:
-    """What a settings field allows, in the words of :func:`setting_number`:
+    """What a settings field allows, in the words of :func:`validate_settings`'s messages:
     ``in (0, 5] m``, ``≥ 0``, ``an integer in [2, 12]``, ``one of ['a', 'b']``."""
     kinds = field_types(info.annotation)
     unit = field_unit(name)
@@ -203,7 +186,7 @@ M = TypeVar("M", bound=BaseModel)
 
 def validate_settings(experiment: str, model: type[M], values: Mapping[str, Any]) -> M:
     """``values`` (field names or their aliases) as ``model``, or one ValueError in the
-    style of :func:`setting_number`: the experiment, each setting, what it allows and the
+    one style for every experiment: the experiment, each setting, what it allows and the
     value given (``drop: drop_height_m must be in (0, 5] m, got 0``); a check of the
     model's own (a ``ValueError`` in a validator) keeps its words."""
     values = dict(values)
