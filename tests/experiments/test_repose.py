@@ -269,3 +269,29 @@ def test_the_surface_change_of_the_shape_criterion():
     # a square that empties counts its whole height
     b = _surface_map(x[x[:, 0] < 0.01], r[x[:, 0] < 0.01], 1e-3)
     assert _surface_change(a, b) > 0.0
+
+
+def test_an_off_centre_summit_is_a_cone_not_a_ring():
+    """A cohesive pile's rough top may peak a few diameters off the axis (24 Dec: a
+    standard pile at γ = 0.0015 J/m² peaked 2.3 d̄ off the axis, 1.1 d̄ above the axis
+    bins, and was refused as a ring): a 35° cone with a 2 mm lump 2.5 mm (2.5 d̄) off the
+    axis is measured; the same lump 12 mm out (a ring's radius) is still refused."""
+    import numpy as np
+
+    from plugdem.experiments.repose import ReposeMeasurementError
+
+    x, r = _cone(35.0)
+
+    def lump(at):
+        cols = [(at + dx * 1e-3, dy * 1e-3, z) for dx in (-1, 0, 1) for dy in (-1, 0, 1)
+                for z in np.arange(0.0205, 0.0225 + 1e-12, 1e-3)]
+        return np.vstack([x, np.array(cols)])
+
+    near = lump(2.5e-3)
+    _, m = _funnel()._measure(near, np.full(len(near), 0.5e-3), 0, _Sim(), REST)
+    assert m["valid"]
+    far = lump(12e-3)
+    far[:, 2] += np.where(np.hypot(far[:, 0] - 12e-3, far[:, 1]) < 2e-3, 0.01, 0.0) * (
+        far[:, 2] > 0.02)
+    with pytest.raises(ReposeMeasurementError, match="ring or crater"):
+        _funnel()._measure(far, np.full(len(far), 0.5e-3), 0, _Sim(), REST)

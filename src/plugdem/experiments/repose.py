@@ -95,6 +95,10 @@ _FUNNEL_MARGIN_M = 1e-3
 _NEGATIVE_SECTOR_DEG = 5.0
 #: a surface higher than the apex by more than this many mean diameters is not a cone
 _RING_TOLERANCE_D = 1.0
+#: ... where it lies at least this many mean diameters from the axis (nearer, it is the
+#: rough, off-centre summit of a cohesive pile: 24 Dec, a standard pile at γ = 0.0015 J/m²
+#: peaked 2.3 d̄ off the axis, 1.1 d̄ above the axis bins)
+_RING_MIN_RADIUS_D = 4.0
 
 
 def _surface_map(x, r, bin_width: float) -> dict:
@@ -123,15 +127,18 @@ def _surface_change(a: dict, b: dict) -> float:
     return float((dz.sum() + np.abs(lost).sum() + np.abs(new).sum()) / n) if n else 0.0
 
 
-def _highest_off_axis(angle) -> tuple[float, float]:
-    """The highest surface point of any sector's profile and its radius (m)."""
+def _highest_off_axis(angle, min_radius: float = 0.0) -> tuple[float, float]:
+    """The highest surface point of any sector's profile at least ``min_radius`` (m) from
+    the axis, and its radius (m)."""
     best, where = -np.inf, 0.0
     for prof in angle.profiles:
         z = np.asarray(prof["z"], dtype=float)
+        rad = np.asarray(prof["r"], dtype=float)
+        z = np.where(rad >= min_radius, z, np.nan)
         if z.size and np.any(np.isfinite(z)):
             k = int(np.nanargmax(z))
             if z[k] > best:
-                best, where = float(z[k]), float(np.asarray(prof["r"])[k])
+                best, where = float(z[k]), float(rad[k])
     return best, where
 
 
@@ -558,7 +565,7 @@ class Repose(Experiment):
             # a cone is highest at its axis: a surface standing higher off the axis is a
             # ring or a crater (a cohesive plug falling out of the funnel leaves one)
             d_mean = 2.0 * float(np.mean(r))
-            z_off, r_off = _highest_off_axis(angle)
+            z_off, r_off = _highest_off_axis(angle, _RING_MIN_RADIUS_D * d_mean)
             if z_off > angle.height_m + _RING_TOLERANCE_D * d_mean:
                 raise ReposeMeasurementError(
                     f"repose: no cone: the surface stands {z_off * 1e3:.1f} mm high at "
