@@ -45,7 +45,8 @@ def _vary(sim, variant: str) -> None:
             inter = sim.interactions.get(pair) or sim.interactions[pair[::-1]]
             sim.set_interaction(pair, inter.model_copy(update={"rolling_model": variant}))
     elif variant != "base":
-        raise SystemExit(f"unknown variant {variant!r}: base, noreversal, stick, project, epsd, cdt")
+        raise SystemExit(f"unknown variant {variant!r}: "
+                         "base, noreversal, stick, project, epsd, cdt")
 
 
 def main(argv: list[str]) -> int:

@@ -283,9 +283,11 @@ class ContactOptions(_Record):
       (stick) branch: it acts against the spin the step's other torques would give and
       at most stops it, so a particle whose other torques stay below Σ μ_r F_ne R_i does
       not turn (``engine/laws/edem_standard.py``, ``LIMIT_STICK``). Without it packings
-      creep at a rate ∝ Δt (``docs/experiments/repose.md`` §9). On by default; for the
-      EDEM-standard model it includes the reversal cap (``cdt`` reads only
-      ``rolling_limit_reversal``).
+      creep at a rate ∝ Δt (``docs/experiments/repose.md`` §9). Off by default (the
+      plain explicit law, as EDEM documents it: the bonded specimens' quick responses
+      change with it, ``docs/experiments/repose.md`` §10); the standard repose and slide
+      tests switch it on (their ``rolling_stick`` setting). For the EDEM-standard model
+      it includes the reversal cap (``cdt`` reads only ``rolling_limit_reversal``).
     * ``mesh_merge_angle_deg``: two contacts of one particle with the same triangle mesh
       whose normals differ by less than this are one contact (the deeper is kept), so a
       gently curved, triangulated surface acts like the smooth one.
@@ -295,7 +297,7 @@ class ContactOptions(_Record):
     friction_bound: Literal["elastic", "total"] = "elastic"
     history_rotation: Literal["project_keep_norm", "project"] = "project_keep_norm"
     rolling_limit_reversal: bool = True
-    rolling_stick: bool = True
+    rolling_stick: bool = False
     mesh_merge_angle_deg: float = Field(default=20.0, ge=0.0, le=90.0)
 
 

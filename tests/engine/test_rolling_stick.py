@@ -9,11 +9,11 @@ I dω/dt = F_t a − μ_r m g cos θ a, v = a ω)
 
     dv/dt = m a² g (sin θ − μ_r cos θ) / (I + m a²).
 
-With ``rolling_stick`` (the default) the step applies the law as the dry friction it is
-(``engine/laws/edem_standard.py``): below the limit the sphere does not turn at all.
-Without it (the plain law with the reversal cap) the step lets the other torque build a
-spin of q Δt / I that the cap then holds constant: the sphere creeps down at
-a q Δt / I, a numerical creep ∝ Δt (``docs/experiments/repose.md`` §9).
+With ``rolling_stick`` (the standard repose and slide tests' setting) the step applies
+the law as the dry friction it is (``engine/laws/edem_standard.py``): below the limit
+the sphere does not turn at all. Without it (the engine's default: the plain law with
+the reversal cap) the step lets the other torque build a spin of q Δt / I that the cap
+then holds constant: the sphere creeps down at a q Δt / I, a numerical creep ∝ Δt (``docs/experiments/repose.md`` §9).
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ MU_R = 0.1
 MASS = BALL.density * 4.0 / 3.0 * math.pi * R**3
 INERTIA = 0.4 * MASS * R**2
 E_STAR = effective_youngs_modulus(BALL, FLOOR)
+STICK = ContactOptions(rolling_stick=True)
 
 
 def _incline(theta_deg, options=None, dt_factor=1.0):
@@ -63,9 +64,9 @@ def _downhill_positions(sim, downhill, duration, samples=20):
 
 
 def test_below_the_rolling_limit_the_sphere_does_not_turn():
-    """tan θ = 0.05 < μ_r: after the tangential spring has taken the load (a few ms),
-    the sphere stays where it is to 1e-12 m over 0.2 s and does not spin."""
-    sim, downhill, _ = _incline(math.degrees(math.atan(0.05)))
+    """tan θ = 0.05 < μ_r, with the stick branch: after the tangential spring has taken
+    the load (a few ms), the sphere stays where it is to 1e-12 m over 0.2 s and does not spin."""
+    sim, downhill, _ = _incline(math.degrees(math.atan(0.05)), STICK)
     sim.run(duration=0.05, progress=False)
     s = _downhill_positions(sim, downhill, 0.2)
     assert np.ptp(s) < 1e-12
@@ -93,7 +94,7 @@ def test_above_the_rolling_limit_it_rolls_at_the_analytic_acceleration():
     (I + m a²), within 1 % (at Δt/4: at the engine's Δt, 1.07e-4 s for this soft sphere,
     the time-discretisation error of the rolling itself is 1.8 %, with μ_r = 0 as well)."""
     th = math.atan(0.2)
-    sim, downhill, a = _incline(math.degrees(th), dt_factor=0.25)
+    sim, downhill, a = _incline(math.degrees(th), STICK, dt_factor=0.25)
     sim.run(duration=0.01, progress=False)
     t = np.arange(1, 21) * 0.1 / 20
     s = _downhill_positions(sim, downhill, 0.1)

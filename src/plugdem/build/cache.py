@@ -2,8 +2,9 @@
 
 ``cached(builder, settings, seed, build)`` returns a fresh Simulation loaded from the
 checkpoint stored under a key derived from (builder name, settings, seed, plugdem
-version, the engine's default ``ContactOptions``), building it with ``build()`` and saving it the first time. Calibration runs
-thus reuse one packing for every design point instead of rebuilding it.
+version, the engine's default ``ContactOptions``), building it with ``build()`` and
+saving it the first time. Calibration runs thus reuse one packing for every design
+point instead of rebuilding it.
 
 Location: ``$PLUGDEM_CACHE/specimens`` (default ``~/.cache/plugdem/specimens``).
 """

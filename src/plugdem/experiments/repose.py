@@ -196,6 +196,10 @@ class ReposeSettings(ExperimentSettings):
     max_rest_time_s: float = Field(gt=0.0, description="longest wait for rest, s")
     require_rest: bool = Field(description="a pile not at rest is an error; else it is "
                                            "reported as not valid")
+    rolling_stick: bool = Field(description="integrate the EDEM-standard rolling torque "
+                                "with its static branch (ContactOptions.rolling_stick), so "
+                                "that the pile can come to rest (standard: True; quick: "
+                                "the engine's default, False)")
     funnel_lift_speed_m_s: float | None = Field(
         None, gt=0.0, le=1.0, alias="funnel_lift_speed", description="funnel only: lift "
         "the funnel at this speed once the outlet opens, m/s; None: it stays")
@@ -268,7 +272,7 @@ class Repose(Experiment):
                  drop_height: float | None = None, tray_diameter: float | None = None,
                  size_scale: float | None = None, rest_ke_ratio: float | None = None,
                  max_rest_time_s: float | None = None, require_rest: bool | None = None,
-                 funnel_lift_speed: float | None = None,
+                 rolling_stick: bool | None = None, funnel_lift_speed: float | None = None,
                  shape_tolerance_d: float = 0.05, shape_window_s: float = 0.3,
                  shape_ke_ratio: float = 1e-4, max_left_in_funnel: float = 0.02,
                  min_particles_on_tray: int = 300, max_sector_sd_deg: float = 12.0,
@@ -286,6 +290,7 @@ class Repose(Experiment):
             max_rest_time_s=(rest["max_rest_time_s"] if max_rest_time_s is None
                              else max_rest_time_s),
             require_rest=(not self.quick) if require_rest is None else require_rest,
+            rolling_stick=(not self.quick) if rolling_stick is None else rolling_stick,
             funnel_lift_speed=funnel_lift_speed, shape_tolerance_d=shape_tolerance_d,
             shape_window_s=shape_window_s, shape_ke_ratio=shape_ke_ratio,
             max_left_in_funnel=max_left_in_funnel,
@@ -304,6 +309,7 @@ class Repose(Experiment):
         base.setdefault("size_scale", 1.0)
         self.geometry = base
         for k in ("rolling_model", "rest_ke_ratio", "max_rest_time_s", "require_rest",
+                  "rolling_stick",
                   "shape_tolerance_d", "shape_window_s", "shape_ke_ratio",
                   "max_left_in_funnel", "min_particles_on_tray", "max_sector_sd_deg",
                   "n_sectors", "flank", "funnel_lift_speed"):
@@ -345,6 +351,8 @@ class Repose(Experiment):
         settings = {"recipe": RECIPE_VERSION, "method": self.method, "geometry": self.geometry,
                     "materials": pre["materials"], "psd": pre["substrate_psd"],
                     "prep_interactions": pre["interactions"]}
+        if self.rolling_stick:
+            settings["rolling_stick"] = True
         build = self._build_funnel if self.method == "funnel" else self._build_cylinder
         sim, info, hit = cached(f"repose-{self.method}", settings, seed,
                                 lambda: build(pre, seed), use_cache=True)
@@ -364,6 +372,7 @@ class Repose(Experiment):
         sim = simulation_from(pre, domain=((-tray - 0.01, -tray - 0.01, -0.01),
                                            (tray + 0.01, tray + 0.01, 2 * h_ins + 0.05)),
                               on_escape="remove")
+        self._set_stick(sim)
         sim.add_rectangle((0, 0, 0), (0, 0, 1), 2 * tray, 2 * tray, material="steel",
                           name="tray")
         sim.add_mesh(cylinder((0, 0, 0), rc, h_ins * 1.05 + 0.005, n_segments=48, n_height=1),
@@ -392,6 +401,7 @@ class Repose(Experiment):
         sim = simulation_from(pre, domain=((-tray - 0.01, -tray - 0.01, -0.01),
                                            (tray + 0.01, tray + 0.01, top + 0.02)),
                               on_escape="remove")
+        self._set_stick(sim)
         sim.add_rectangle((0, 0, 0), (0, 0, 1), 2 * tray, 2 * tray, material="steel",
                           name="tray")
         sim.add_mesh(funnel(r_top, r_out, hf, n_segments=48, n_height=4,
@@ -411,9 +421,14 @@ class Repose(Experiment):
         return sim, {"fill": rep.as_dict(), "insert_height_m": h_ins}
 
     # ------------------------------------------------------------------ the test
+    def _set_stick(self, sim) -> None:
+        """The run's rolling integration (``rolling_stick``) on ``sim``."""
+        sim.options = sim.options.model_copy(update={"rolling_stick": self.rolling_stick})
+
     def _run(self, params, seed):
         pre = apply_params(self._preset_doc(), params)
         sim, info = self._prepare(seed, pre)
+        self._set_stick(sim)
         for pair, inter in interactions_from(pre).items():
             if self.rolling_model:
                 inter = inter.model_copy(update={"rolling_model": self.rolling_model})

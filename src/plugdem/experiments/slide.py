@@ -122,6 +122,9 @@ class SlideSettings(ExperimentSettings):
     tilt_rate_deg_s: float = Field(gt=0, le=90)
     max_angle_deg: float = Field(default=75.0, gt=0, le=89)
     bonded: bool = True
+    rolling_stick: bool = Field(description="integrate the EDEM-standard rolling torque "
+                                "with its static branch (ContactOptions.rolling_stick); "
+                                "standard: True, quick: the engine's default, False")
     displacement_threshold_d: float = Field(default=1.0, gt=0,
                                             description="u threshold in mean diameters")
     velocity_threshold_mm_s: float = Field(default=1.0, gt=0)
@@ -256,6 +259,7 @@ class Slide(Experiment):
                  downslope_margin_mm: float = 20.0, relax_s: float | None = None,
                  sample_every_s: float = 0.002, settle_time_s: float | None = None,
                  settle_ke_ratio: float = 1e-5, solid_fraction_guess: float = 0.6,
+                 rolling_stick: bool | None = None,
                  use_cache: bool = True, threads: int | None = None, **kw):
         super().__init__(**kw)
         given = {"bed_length_mm": bed_length_mm, "bed_width_mm": bed_width_mm,
@@ -266,6 +270,7 @@ class Slide(Experiment):
         resolved = {k: (defaults[k] if v is None else v) for k, v in given.items()}
         self._keep_settings(self.validate_settings(dict(
             max_angle_deg=max_angle_deg, bonded=bonded,
+            rolling_stick=(not self.quick) if rolling_stick is None else rolling_stick,
             displacement_threshold_d=displacement_threshold_d,
             velocity_threshold_mm_s=velocity_threshold_mm_s,
             downslope_margin_mm=downslope_margin_mm, sample_every_s=sample_every_s,
@@ -306,6 +311,7 @@ class Slide(Experiment):
                                          ("substrate-substrate", "substrate-steel")},
             "settle_time_s": c.settle_time_s, "settle_ke_ratio": c.settle_ke_ratio,
             "solid_fraction_guess": c.solid_fraction_guess,
+            **({"rolling_stick": True} if c.rolling_stick else {}),
         }
 
     def _build(self, base: dict, pre: dict, seed: int) -> tuple[Simulation, dict]:
@@ -316,6 +322,7 @@ class Slide(Experiment):
         psd = substrate_psd(prep, c.particle_scale)
         lo, hi = self._domain(g, psd.d_max_m)
         sim = simulation_from(prep, domain=(lo, hi), on_escape="remove", threads=self._threads)
+        sim.options = sim.options.model_copy(update={"rolling_stick": c.rolling_stick})
         sim.add_rectangle([0.5 * g["plate_len"], 0.0, 0.0], [0, 0, 1], g["plate_len"],
                           g["plate_w"], material=STEEL, u_direction=[1, 0, 0], name="plate")
         x0, x1, y1 = g["x0"], g["x0"] + g["L"], 0.5 * g["W"]
@@ -344,6 +351,7 @@ class Slide(Experiment):
                                       use_cache=self._use_cache)
         build_s = time.perf_counter() - t0
         sim.threads = self._threads
+        sim.options = sim.options.model_copy(update={"rolling_stick": c.rolling_stick})
         apply_run_parameters(sim, pre)
         n_bonds = bond_by_contact_radius(sim) if c.bonded else 0
         for name in ("frame_x0", "frame_x1", "frame_y0", "frame_y1"):
