@@ -13,7 +13,8 @@ With ``rolling_stick`` (the standard repose and slide tests' setting) the step a
 the law as the dry friction it is (``engine/laws/edem_standard.py``): below the limit
 the sphere does not turn at all. Without it (the engine's default: the plain law with
 the reversal cap) the step lets the other torque build a spin of q Δt / I that the cap
-then holds constant: the sphere creeps down at a q Δt / I, a numerical creep ∝ Δt (``docs/experiments/repose.md`` §9).
+then holds constant: the sphere creeps down at a q Δt / I, a numerical creep ∝ Δt
+(``docs/experiments/repose.md`` §9).
 """
 
 from __future__ import annotations
