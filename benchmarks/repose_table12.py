@@ -15,10 +15,10 @@ decoding; this one puts its optimum at coded (−0.50, 0.35, 0.33), where Eq. (2
 
 Each finished point is appended as one JSON line to
 ``benchmarks/records/repose_table12.jsonl`` (committed: a campaign that cannot finish
-in one session resumes from it; a point already recorded with the same settings is
-skipped). A record holds the parameters, the coded point, Eq. (2)'s prediction, the
-study's simulated angle at that point (Table 12), plugdem's angle ± sector spread, the
-pile height, whether it was at rest, the wall time, load average and commit. A pile the
+in one session resumes from it; a point already measured with the same settings is
+skipped, a refused one is run again). A record holds the parameters, the coded point,
+Eq. (2)'s prediction, the study's simulated angle at that point (Table 12), plugdem's
+angle ± sector spread, the pile height, whether it was at rest, the wall time, load average and commit. A pile the
 test refuses (``ReposeMeasurementError``: clogged, not at rest, no cone) is recorded
 with its reason and no angle.
 """
@@ -99,7 +99,7 @@ def _recorded() -> list[dict]:
 
 def _table() -> None:
     recs = _recorded()
-    print(f"{'point':10} {'config':28} {'e':>5} {'mu_s':>5} {'mu_r':>5} {'Eq.2':>6} "
+    print(f"{'point':10} {'config':40} {'e':>5} {'mu_s':>5} {'mu_r':>5} {'Eq.2':>6} "
           f"{'study':>6} {'plugdem':>16} {'h mm':>5} {'wall':>7}")
     for r in recs:
         p = r["params_substrate"]
@@ -107,7 +107,7 @@ def _table() -> None:
                else "refused")
         study = f"{r['study_deg']:.2f}" if r.get("study_deg") is not None else "-"
         h = f"{r['height_mm']:.1f}" if r.get("height_mm") is not None else "-"
-        print(f"{r['point']:10} {r['config']:28} {p['restitution']:5.2f} "
+        print(f"{r['point']:10} {r['config']:40} {p['restitution']:5.2f} "
               f"{p['static_friction']:5.2f} {p['rolling_friction']:5.2f} {r['eq2_deg']:6.2f} "
               f"{study:>6} {ang:>16} {h:>5} {r['wall_s'] / 60:6.1f}m")
 
@@ -116,23 +116,25 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("points", nargs="*", default=[])
     ap.add_argument("--gamma", type=float, default=0.0,
-                    help="substrate-substrate JKR surface energy, J/m^2 (default 0)")
+                    help="substrate-substrate JKR surface energy, J/m^2 (default 0; "
+                         "given to every run, whatever the preset's)")
     ap.add_argument("--quick", action="store_true", help="the quick pile (code check only)")
     ap.add_argument("--table", action="store_true", help="print the recorded points")
     args = ap.parse_args()
     if args.table:
         _table()
         return 0
-    config = f"{'quick' if args.quick else 'standard'} funnel, gamma={args.gamma:g}"
-    done = {(r["point"], r["config"]) for r in _recorded()}
+    drop_mm = Repose(quick=args.quick).geometry["drop_height"] * 1e3
+    config = (f"{'quick' if args.quick else 'standard'} funnel (drop {drop_mm:g} mm), "
+              f"gamma={args.gamma:g}")
+    done = {(r["point"], r["config"]) for r in _recorded() if r.get("angle_deg") is not None}
     for label, coded, study in points(args.points):
         if (label, config) in done:
             print(f"{label} ({config}): recorded, skipped")
             continue
         sub = decode(coded) if label != "optimum" else dict(OPTIMUM)
         params = {f"{PAIR}.{k}": v for k, v in sub.items()}
-        if args.gamma > 0:
-            params[f"{PAIR}.surface_energy"] = args.gamma
+        params[f"{PAIR}.surface_energy"] = args.gamma  # explicit: the preset carries one
         load0 = os.getloadavg()
         started = datetime.datetime.now().astimezone().isoformat(timespec="seconds")
         t0 = time.perf_counter()

@@ -132,7 +132,8 @@ REST = {"settled": True, "time_s": 1.0, "ke_ratio": 1e-7}
 
 
 def _funnel():
-    return Repose(quick=True, method="funnel")
+    """The quick funnel with its outlet well above the 20 mm test cones."""
+    return Repose(quick=True, method="funnel", drop_height=0.05)
 
 
 def test_a_cone_at_rest_is_measured_and_marked_valid():
@@ -193,7 +194,7 @@ def test_no_cone_is_refused():
         _funnel()._measure(pts, np.full(len(pts), 0.5e-3), 0, _Sim(), REST)
     # a ragged pile: sectors spread far more than a cone's
     with pytest.raises(ReposeMeasurementError, match="spread"):
-        Repose(quick=True, method="funnel", max_sector_sd_deg=0.01)._measure(
+        Repose(quick=True, method="funnel", max_sector_sd_deg=0.01, drop_height=0.05)._measure(
             *_cone(35.0, noise=2e-3), 0, _Sim(), REST)
 
 
@@ -295,3 +296,17 @@ def test_an_off_centre_summit_is_a_cone_not_a_ring():
         far[:, 2] > 0.02)
     with pytest.raises(ReposeMeasurementError, match="ring or crater"):
         _funnel()._measure(far, np.full(len(far), 0.5e-3), 0, _Sim(), REST)
+
+
+def test_a_pile_that_reaches_the_outlet_is_refused():
+    """24 Dec: standard cohesive piles (γ ≥ 0.0015 J/m²) grew up to the outlet 30 mm above
+    the tray and were cratered by it; a pile whose top is within 2 d̄ of the outlet is
+    refused with the advice to raise drop_height (a 20 mm cone under a 20 mm outlet)."""
+    from plugdem.experiments.repose import ReposeMeasurementError
+
+    x, r = _cone(35.0, height=0.02)
+    exp = Repose(quick=True, method="funnel", drop_height=0.02)
+    with pytest.raises(ReposeMeasurementError, match="reached the funnel's outlet"):
+        exp._measure(x, r, 0, _Sim(), REST)
+    _, m = Repose(quick=True, method="funnel", drop_height=0.03)._measure(x, r, 0, _Sim(), REST)
+    assert m["valid"]

@@ -71,7 +71,7 @@ from plugdem.presets import (
 RECIPE_VERSION = 3  # bump when the preparation changes: cached specimens are then rebuilt
 
 STANDARD = {"funnel": dict(n_particles=20000, funnel_top_diameter=0.07,
-                           funnel_outlet_diameter=0.024, funnel_height=0.04, drop_height=0.03,
+                           funnel_outlet_diameter=0.024, funnel_height=0.04, drop_height=0.05,
                            tray_diameter=0.16),
             "lifting_cylinder": dict(n_particles=20000, cylinder_radius=0.015,
                                      lift_speed=0.05, tray_diameter=0.16)}
@@ -565,6 +565,17 @@ class Repose(Experiment):
             if self.require_rest:
                 raise ReposeMeasurementError(f"repose: {msg}; raise max_rest_time_s")
             problems.append(msg)
+        if self.method == "funnel" and len(r):
+            # a pile that grows up to the outlet is shaped by the funnel (its top is cut
+            # off or cratered round the outlet), not by the material
+            top = float(np.max(x[:, 2] + r))
+            reach = self.geometry["drop_height"] - 2.0 * float(np.mean(r))
+            if top >= reach:
+                raise ReposeMeasurementError(
+                    f"repose: the pile reached the funnel's outlet: its top stands "
+                    f"{top * 1e3:.1f} mm high, the outlet {self.geometry['drop_height'] * 1e3:g}"
+                    f" mm above the tray; raise drop_height (a steeper or larger pile needs "
+                    f"more room)")
         try:
             angle = self._angle(x, r)
         except ValueError as exc:
