@@ -37,7 +37,8 @@ changes the force at 1 mm and 3 mm by −1 % and −2 %, the yield force by −1
 Quick configuration and its cost: the time step is set by the root's light spheres
 (2.5 µs for the quick composite, ρ = 162 kg/m³, and its stiff root–root bonds), so a run
 costs (initial gap + travel) / speed + relaxation in steps. The quick platen moves at
-0.1 m/s over 6 mm (the quick composite yields at ≈ 5 mm): 29,600 steps of 922 spheres,
+0.1 m/s over 9 mm (the quick composite yields at ≈ 5 mm; with the preset's JKR cohesion
+the yield fit needs the curve to 9 mm): 29,600 steps of 922 spheres over 6 mm,
 ≈ 20 s on one thread of the (loaded) 2-core development machine; 0.05 m/s over 8 mm took
 83,000 steps, 128 s under a heavier load. The standard run (16,091 spheres, Δt =
 0.90 µs set by the root–root bonds, 0.05 s + 0.85 s at 10 mm/s) is ≈ 1,000,000 steps,
@@ -76,10 +77,10 @@ from plugdem.presets import Preset, as_preset, expand_aliases, simulation_from
 Support = Literal["inclined", "upright"]
 SUPPORTS = get_args(Support)
 
-#: quick: the quick composite (particles × 2.5), a fast platen, 6 mm of travel (past the
+#: quick: the quick composite (particles × 2.5), a fast platen, 9 mm of travel (past the
 #: quick composite's yield at ≈ 5 mm); standard: the full-size composite (≈ 20k
 #: particles), a slower platen and 8 mm (see the module docstring for the costs)
-QUICK = dict(platen_speed_m_s=0.1, max_displacement_m=6e-3, relax_time_s=0.01)
+QUICK = dict(platen_speed_m_s=0.1, max_displacement_m=9e-3, relax_time_s=0.01)
 STANDARD = dict(platen_speed_m_s=0.01, max_displacement_m=8e-3, relax_time_s=0.05)
 
 
@@ -145,7 +146,7 @@ class Compression(Experiment):
     or standard value):
         support: ``"inclined"`` (default) or ``"upright"``.
         platen_speed_m_s: top platen speed (quick 0.1, standard 0.01 m/s).
-        max_displacement_m: platen travel beyond the specimen's top (quick 6 mm,
+        max_displacement_m: platen travel beyond the specimen's top (quick 9 mm,
             standard 8 mm).
         relax_time_s: relaxation on the support before loading (quick 0.01, std 0.05 s).
         initial_gap_m: platen start above the highest sphere (0.5 mm).
