@@ -18,7 +18,8 @@ Each finished point is appended as one JSON line to
 in one session resumes from it; a point already measured with the same settings is
 skipped, a refused one is run again). A record holds the parameters, the coded point,
 Eq. (2)'s prediction, the study's simulated angle at that point (Table 12), plugdem's
-angle ± sector spread, the pile height, whether it was at rest, the wall time, load average and commit. A pile the
+angle ± sector spread, the pile height, whether it was at rest, the wall time, load
+average and commit. A pile the
 test refuses (``ReposeMeasurementError``: clogged, not at rest, no cone) is recorded
 with its reason and no angle.
 """
