@@ -289,7 +289,7 @@ def build_plug(settings: dict, seed: int = 0, progress: bool | None = None,
                                    open_top=True), material="steel", name="cell")
     with warnings.catch_warnings():
         # add_bonds compares the bonds with the provisional Rayleigh step; the time step
-        # fixed at the first run takes the bonds into account (Simulation._fix_dt)
+        # fixed at the first run takes the bonds into account (engine.timestep.TimeStep.fix)
         warnings.filterwarnings("ignore", message="bonds: dt=")
         root_ids = root.add_to(sim, material="root",
                                contact_radius_scale=contact_radius_scale(pre, "root"))
