@@ -78,7 +78,7 @@ STANDARD = {"funnel": dict(n_particles=20000, funnel_top_diameter=0.07,
 # quick (seconds to a minute): the same mix with every diameter ×2 (size_scale), about
 # 1/20 of the particles, a smaller rig, a faster lift and a shorter rest (QUICK_REST)
 QUICK = {"funnel": dict(n_particles=1500, funnel_top_diameter=0.05,
-                        funnel_outlet_diameter=0.024, funnel_height=0.02, drop_height=0.02,
+                        funnel_outlet_diameter=0.024, funnel_height=0.02, drop_height=0.04,
                         tray_diameter=0.12, size_scale=2.0),
          "lifting_cylinder": dict(n_particles=800, cylinder_radius=0.010, lift_speed=0.2,
                                   tray_diameter=0.12, size_scale=2.0)}
