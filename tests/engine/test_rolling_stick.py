@@ -24,17 +24,11 @@ import math
 import numpy as np
 import pytest
 
-from plugdem import ContactOptions, Interaction, Material, Simulation
-from plugdem.materials import effective_youngs_modulus
+from plugdem import ContactOptions, Interaction, Simulation
 
-BALL = Material(name="ball", density=1000, shear_modulus=1e6, poisson=0.3)
-FLOOR = Material(name="floor", density=1000, youngs_modulus=BALL.E * 1000, poisson=0.3)
-R = 5e-3
-G = 9.81
-MU_R = 0.1
-MASS = BALL.density * 4.0 / 3.0 * math.pi * R**3
-INERTIA = 0.4 * MASS * R**2
-E_STAR = effective_youngs_modulus(BALL, FLOOR)
+# the sphere and the rigid floor of the rolling tests
+from .test_rolling import BALL, E_STAR, FLOOR, INERTIA, MASS, MU_R, G, R
+
 STICK = ContactOptions(rolling_stick=True)
 
 
