@@ -28,3 +28,23 @@ def test_plug_options_and_output_dir():
     check_output_dir("t", False, False, None)
     with pytest.raises(ValueError, match="t: vtk=True and plots=True write files"):
         check_output_dir("t", True, False, "")
+
+
+def test_the_standard_pile_and_slide_integrate_rolling_with_the_stick_branch():
+    """Standard repose and slide switch ContactOptions.rolling_stick on, quick keeps the
+    engine's default (off); set_rolling_stick reaches the kernel's limit flags."""
+    from plugdem import Material, Simulation
+    from plugdem.engine.laws.edem_standard import LIMIT_STICK
+    from plugdem.experiments.base import set_rolling_stick
+    from plugdem.experiments.repose import Repose
+    from plugdem.experiments.slide import Slide
+
+    assert Repose().rolling_stick and Slide().rolling_stick
+    assert not Repose(quick=True).rolling_stick and not Slide(quick=True).rolling_stick
+    assert Repose(quick=True, rolling_stick=True).rolling_stick
+    sim = Simulation(materials=[Material(name="a", density=1000, shear_modulus=1e6,
+                                         poisson=0.3)], interactions={})
+    assert not sim.options.rolling_stick
+    assert not sim._rolling_limit_mode() & LIMIT_STICK
+    set_rolling_stick(sim, True)
+    assert sim.options.rolling_stick and sim._rolling_limit_mode() & LIMIT_STICK

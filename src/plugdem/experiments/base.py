@@ -251,6 +251,14 @@ def setting_plug_options(experiment: str, plug_options: Mapping | None) -> dict:
     return out
 
 
+def set_rolling_stick(sim, on: bool) -> None:
+    """Integrate the EDEM-standard rolling torque on ``sim`` with its static branch (``on``)
+    or as the plain explicit law: ``ContactOptions.rolling_stick``, the setting of the
+    tests that must see an unbonded substrate at rest (``docs/experiments/repose.md``
+    §9). Set on the specimen's build and again on its run (a cached one included)."""
+    sim.options = sim.options.model_copy(update={"rolling_stick": bool(on)})
+
+
 def check_output_dir(experiment: str, vtk: bool, plots: bool, out_dir) -> None:
     """VTK series and plots are files: they need a folder."""
     if (vtk or plots) and not out_dir:

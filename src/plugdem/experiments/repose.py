@@ -57,6 +57,7 @@ from plugdem.experiments.base import (
     Result,
     number_as_given,
     register,
+    set_rolling_stick,
     wall_material,
 )
 from plugdem.experiments.pile import measure_repose_angle, plot_pile
@@ -372,7 +373,7 @@ class Repose(Experiment):
         sim = simulation_from(pre, domain=((-tray - 0.01, -tray - 0.01, -0.01),
                                            (tray + 0.01, tray + 0.01, 2 * h_ins + 0.05)),
                               on_escape="remove")
-        self._set_stick(sim)
+        set_rolling_stick(sim, self.rolling_stick)
         sim.add_rectangle((0, 0, 0), (0, 0, 1), 2 * tray, 2 * tray, material="steel",
                           name="tray")
         sim.add_mesh(cylinder((0, 0, 0), rc, h_ins * 1.05 + 0.005, n_segments=48, n_height=1),
@@ -401,7 +402,7 @@ class Repose(Experiment):
         sim = simulation_from(pre, domain=((-tray - 0.01, -tray - 0.01, -0.01),
                                            (tray + 0.01, tray + 0.01, top + 0.02)),
                               on_escape="remove")
-        self._set_stick(sim)
+        set_rolling_stick(sim, self.rolling_stick)
         sim.add_rectangle((0, 0, 0), (0, 0, 1), 2 * tray, 2 * tray, material="steel",
                           name="tray")
         sim.add_mesh(funnel(r_top, r_out, hf, n_segments=48, n_height=4,
@@ -421,14 +422,10 @@ class Repose(Experiment):
         return sim, {"fill": rep.as_dict(), "insert_height_m": h_ins}
 
     # ------------------------------------------------------------------ the test
-    def _set_stick(self, sim) -> None:
-        """The run's rolling integration (``rolling_stick``) on ``sim``."""
-        sim.options = sim.options.model_copy(update={"rolling_stick": self.rolling_stick})
-
     def _run(self, params, seed):
         pre = apply_params(self._preset_doc(), params)
         sim, info = self._prepare(seed, pre)
-        self._set_stick(sim)
+        set_rolling_stick(sim, self.rolling_stick)
         for pair, inter in interactions_from(pre).items():
             if self.rolling_model:
                 inter = inter.model_copy(update={"rolling_model": self.rolling_model})

@@ -77,6 +77,7 @@ from plugdem.experiments.base import (
     Result,
     check_output_dir,
     register,
+    set_rolling_stick,
     setting_threads,
     wall_material,
 )
@@ -322,7 +323,7 @@ class Slide(Experiment):
         psd = substrate_psd(prep, c.particle_scale)
         lo, hi = self._domain(g, psd.d_max_m)
         sim = simulation_from(prep, domain=(lo, hi), on_escape="remove", threads=self._threads)
-        sim.options = sim.options.model_copy(update={"rolling_stick": c.rolling_stick})
+        set_rolling_stick(sim, c.rolling_stick)
         sim.add_rectangle([0.5 * g["plate_len"], 0.0, 0.0], [0, 0, 1], g["plate_len"],
                           g["plate_w"], material=STEEL, u_direction=[1, 0, 0], name="plate")
         x0, x1, y1 = g["x0"], g["x0"] + g["L"], 0.5 * g["W"]
@@ -351,7 +352,7 @@ class Slide(Experiment):
                                       use_cache=self._use_cache)
         build_s = time.perf_counter() - t0
         sim.threads = self._threads
-        sim.options = sim.options.model_copy(update={"rolling_stick": c.rolling_stick})
+        set_rolling_stick(sim, c.rolling_stick)
         apply_run_parameters(sim, pre)
         n_bonds = bond_by_contact_radius(sim) if c.bonded else 0
         for name in ("frame_x0", "frame_x1", "frame_y0", "frame_y1"):
