@@ -273,29 +273,37 @@ def test_the_surface_change_of_the_shape_criterion():
 
 
 def test_an_off_centre_summit_is_a_cone_not_a_ring():
-    """A cohesive pile's rough top may peak a few diameters off the axis (24 Dec: a
-    standard pile at γ = 0.0015 J/m² peaked 2.3 d̄ off the axis, 1.1 d̄ above the axis
-    bins, and was refused as a ring): a 35° cone with a 2 mm lump 2.5 mm (2.5 d̄) off the
-    axis is measured; the same lump 12 mm out (a ring's radius) is still refused."""
+    """A cohesive pile's rough top may peak off the axis (24 Dec: standard piles at
+    γ = 0.0015 J/m² peaked 2.3 d̄ off the axis, 1.1 d̄ above the axis bins; at γ = 0.003,
+    μs 0.2, μr 0.2, 6.5 d̄ off it, 2.2 d̄ above): a 35° cone with a 2 mm lump 2.5 mm or
+    12 mm off the axis on one side is measured (the lump raises one or two of the eight
+    sectors); the same lump repeated round the axis at 12 mm (a ring) is refused."""
     import numpy as np
 
     from plugdem.experiments.repose import ReposeMeasurementError
 
     x, r = _cone(35.0)
 
-    def lump(at):
-        cols = [(at + dx * 1e-3, dy * 1e-3, z) for dx in (-1, 0, 1) for dy in (-1, 0, 1)
+    def lumps(*where):
+        cols = [(cx + dx * 1e-3, cy + dy * 1e-3, z) for cx, cy in where
+                for dx in (-1, 0, 1) for dy in (-1, 0, 1)
                 for z in np.arange(0.0205, 0.0225 + 1e-12, 1e-3)]
         return np.vstack([x, np.array(cols)])
 
-    near = lump(2.5e-3)
-    _, m = _funnel()._measure(near, np.full(len(near), 0.5e-3), 0, _Sim(), REST)
-    assert m["valid"]
-    far = lump(12e-3)
-    far[:, 2] += np.where(np.hypot(far[:, 0] - 12e-3, far[:, 1]) < 2e-3, 0.01, 0.0) * (
-        far[:, 2] > 0.02)
+    for at in (2.5e-3, 12e-3):
+        one = lumps((at, 0.0))
+        _, m = _funnel()._measure(one, np.full(len(one), 0.5e-3), 0, _Sim(), REST)
+        assert m["valid"]
+        assert m["sectors_raised_off_axis"] <= 2
+    ring = lumps(*[(12e-3 * np.cos(a), 12e-3 * np.sin(a))
+                   for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)])
     with pytest.raises(ReposeMeasurementError, match="ring or crater"):
-        _funnel()._measure(far, np.full(len(far), 0.5e-3), 0, _Sim(), REST)
+        _funnel()._measure(ring, np.full(len(ring), 0.5e-3), 0, _Sim(), REST)
+    # a crater open on one side (a rim round 5 of the 8 sectors) is refused too
+    arc = lumps(*[(12e-3 * np.cos(a), 12e-3 * np.sin(a))
+                  for a in np.linspace(0, 1.3 * np.pi, 16)])
+    with pytest.raises(ReposeMeasurementError, match="of 8 sectors"):
+        _funnel()._measure(arc, np.full(len(arc), 0.5e-3), 0, _Sim(), REST)
 
 
 def test_a_pile_that_reaches_the_outlet_is_refused():

@@ -22,7 +22,9 @@ reported with ``info["measurement"]["valid"] = False``). Standard 1e-6 / 6 s, qu
 Angle: :func:`plugdem.experiments.pile.measure_repose_angle`, refused (the same error)
 when it cannot be a pile: a clogged funnel (more than ``max_left_in_funnel`` of the
 spheres still in it), too few spheres on the tray, a mean angle outside (0°, 90°) or
-a sector below 0°, or a spread over sectors above ``max_sector_sd_deg`` (no cone).
+a sector below 0°, a ring or crater (half the sectors or more standing above the apex
+off the axis), a pile grown up to the outlet, or a spread over sectors above
+``max_sector_sd_deg`` (no cone).
 The funnel's outlet must be at least ``MIN_OUTLET_DIAMETERS`` times the largest sphere.
 The tray is a square steel plate of side ``tray_diameter``; spheres that roll off its
 edge leave the domain and are removed (counted in the result). The filled funnel/tube
@@ -94,12 +96,16 @@ _FUNNEL_MARGIN_M = 1e-3
 #: a sector whose surface rises outwards by more than this is a crater, not a flank
 #: (a flat spread measures 0 ± a few degrees)
 _NEGATIVE_SECTOR_DEG = 5.0
-#: a surface higher than the apex by more than this many mean diameters is not a cone
+#: a surface higher than the apex by more than this many mean diameters is not a cone ...
 _RING_TOLERANCE_D = 1.0
 #: ... where it lies at least this many mean diameters from the axis (nearer, it is the
 #: rough, off-centre summit of a cohesive pile: 24 Dec, a standard pile at γ = 0.0015 J/m²
-#: peaked 2.3 d̄ off the axis, 1.1 d̄ above the axis bins)
+#: peaked 2.3 d̄ off the axis, 1.1 d̄ above the axis bins) ...
 _RING_MIN_RADIUS_D = 4.0
+#: ... in at least this share of the sectors: a ring or a crater stands round the axis,
+#: a rough cohesive summit off it on one side (24 Dec, second session: a standard pile at
+#: γ = 0.003 J/m², μs 0.2, μr 0.2 peaked 6.9 mm = 6.5 d̄ off the axis, 2.2 d̄ above it)
+_RING_MIN_SECTOR_SHARE = 0.5
 
 
 def _surface_map(x, r, bin_width: float) -> dict:
@@ -128,19 +134,20 @@ def _surface_change(a: dict, b: dict) -> float:
     return float((dz.sum() + np.abs(lost).sum() + np.abs(new).sum()) / n) if n else 0.0
 
 
-def _highest_off_axis(angle, min_radius: float = 0.0) -> tuple[float, float]:
-    """The highest surface point of any sector's profile at least ``min_radius`` (m) from
-    the axis, and its radius (m)."""
-    best, where = -np.inf, 0.0
+def _highest_off_axis(angle, min_radius: float = 0.0) -> list[tuple[float, float]]:
+    """Per sector profile, its highest surface point at least ``min_radius`` (m) from the
+    axis and that point's radius (m); (−inf, 0) for a sector with none."""
+    out = []
     for prof in angle.profiles:
         z = np.asarray(prof["z"], dtype=float)
         rad = np.asarray(prof["r"], dtype=float)
         z = np.where(rad >= min_radius, z, np.nan)
         if z.size and np.any(np.isfinite(z)):
             k = int(np.nanargmax(z))
-            if z[k] > best:
-                best, where = float(z[k]), float(rad[k])
-    return best, where
+            out.append((float(z[k]), float(rad[k])))
+        else:
+            out.append((-np.inf, 0.0))
+    return out
 
 
 #: interaction fields of the cohesion laws, left out while the funnel or tube is filled
@@ -588,19 +595,27 @@ class Repose(Experiment):
             # a cone is highest at its axis: a surface standing higher off the axis is a
             # ring or a crater (a cohesive plug falling out of the funnel leaves one)
             d_mean = 2.0 * float(np.mean(r))
-            z_off, r_off = _highest_off_axis(angle, _RING_MIN_RADIUS_D * d_mean)
-            if z_off > angle.height_m + _RING_TOLERANCE_D * d_mean:
+            off = _highest_off_axis(angle, _RING_MIN_RADIUS_D * d_mean)
+            above = [(z, rr) for z, rr in off
+                     if z > angle.height_m + _RING_TOLERANCE_D * d_mean]
+            if off and len(above) >= _RING_MIN_SECTOR_SHARE * len(off):
+                z_off, r_off = max(above)
                 raise ReposeMeasurementError(
-                    f"repose: no cone: the surface stands {z_off * 1e3:.1f} mm high at "
-                    f"{r_off * 1e3:.1f} mm from the axis, above the apex "
-                    f"({angle.height_m * 1e3:.1f} mm): a ring or crater, not a pile")
+                    f"repose: no cone: in {len(above)} of {len(off)} sectors the surface "
+                    f"stands above the apex ({angle.height_m * 1e3:.1f} mm) off the axis, "
+                    f"highest {z_off * 1e3:.1f} mm at {r_off * 1e3:.1f} mm from it: a ring "
+                    f"or crater, not a pile")
+            raised_sectors = len(above)
             if angle.std_deg > self.max_sector_sd_deg:
                 raise ReposeMeasurementError(
                     f"repose: no cone: the sectors spread {angle.std_deg:.1f} deg (sd) "
                     f"about {angle.angle_deg:.1f} deg, more than max_sector_sd_deg = "
                     f"{self.max_sector_sd_deg:g}")
+        else:
+            raised_sectors = 0
         return angle, {"valid": not problems, "problems": problems,
                        "particles_on_tray": int(len(r)),
+                       "sectors_raised_off_axis": raised_sectors,
                        "particles_left_in_funnel": int(n_funnel)}
 
     def _vtk_dir(self):
