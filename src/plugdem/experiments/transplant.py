@@ -107,7 +107,7 @@ from plugdem.presets import Preset, as_preset, simulation_from
 
 #: the quick and standard values of the settings that differ (see the docs for costs);
 #: a preset's [transplant] table and the keyword arguments override them
-QUICK = dict(extraction_speed_m_s=0.5, hold_s=0.01, relax_s=0.002)
+QUICK = dict(extraction_speed_m_s=0.5, hold_s=0.03, relax_s=0.002)
 STANDARD = dict(extraction_speed_m_s=0.3, hold_s=0.1, relax_s=0.01)
 
 #: needle material (the preset's steel), ejector material, tray material
