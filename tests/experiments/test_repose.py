@@ -284,10 +284,10 @@ def test_an_off_centre_summit_is_a_cone_not_a_ring():
 
     x, r = _cone(35.0)
 
-    def lumps(*where):
+    def lumps(*where, top=0.0225):
         cols = [(cx + dx * 1e-3, cy + dy * 1e-3, z) for cx, cy in where
                 for dx in (-1, 0, 1) for dy in (-1, 0, 1)
-                for z in np.arange(0.0205, 0.0225 + 1e-12, 1e-3)]
+                for z in np.arange(0.0205, top + 1e-12, 1e-3)]
         return np.vstack([x, np.array(cols)])
 
     for at in (2.5e-3, 12e-3):
@@ -295,15 +295,48 @@ def test_an_off_centre_summit_is_a_cone_not_a_ring():
         _, m = _funnel()._measure(one, np.full(len(one), 0.5e-3), 0, _Sim(), REST)
         assert m["valid"]
         assert m["sectors_raised_off_axis"] <= 2
+    # (a rim 11 mm above the apex: a dip of 35 % of its height)
     ring = lumps(*[(12e-3 * np.cos(a), 12e-3 * np.sin(a))
-                   for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)])
+                   for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)], top=0.0305)
     with pytest.raises(ReposeMeasurementError, match="ring or crater"):
         _funnel()._measure(ring, np.full(len(ring), 0.5e-3), 0, _Sim(), REST)
     # a crater open on one side (a rim round 5 of the 8 sectors) is refused too
     arc = lumps(*[(12e-3 * np.cos(a), 12e-3 * np.sin(a))
-                  for a in np.linspace(0, 1.3 * np.pi, 16)])
+                  for a in np.linspace(0, 1.3 * np.pi, 16)], top=0.0305)
     with pytest.raises(ReposeMeasurementError, match="of 8 sectors"):
         _funnel()._measure(arc, np.full(len(arc), 0.5e-3), 0, _Sim(), REST)
+
+
+def test_a_shallow_crater_in_the_summit_is_measured_on_the_flanks():
+    """The stream of a cohesive substrate can land round its rim and leave a dip in the
+    pile's top (24 Dec: Table 12 run 9 at γ = 0.003 J/m², 31.1 mm high, a 2.3 mm dip
+    in 6 of 8 sectors): a 35° cone 20 mm high whose top 6 mm round the axis is sunk 2 mm
+    (13 % of the rim's height) is measured at 35°, its dip reported; sunk 4 mm (25 %) it
+    is refused as a crater."""
+    import math
+
+    import numpy as np
+
+    from plugdem.experiments.repose import ReposeMeasurementError
+
+    def cratered(depth):
+        t35, pts = math.tan(math.radians(35.0)), []
+        for gx in np.arange(-60, 61) * 1e-3:
+            for gy in np.arange(-60, 61) * 1e-3:
+                rr = math.hypot(gx, gy)
+                top = 0.02 - max(rr, 6e-3) * t35 - (depth if rr < 6e-3 else 0.0)
+                pts += [(gx, gy, z) for z in np.arange(0.5e-3, top - 0.5e-3 + 1e-12, 1e-3)]
+        x = np.array(pts)
+        return x, np.full(len(x), 0.5e-3)
+
+    x, r = cratered(2e-3)
+    angle, m = _funnel()._measure(x, r, 0, _Sim(), REST)
+    assert m["valid"] and m["sectors_raised_off_axis"] >= 4
+    assert 1.0 < m["summit_crater_depth_mm"] < 3.0
+    assert angle.angle_deg == pytest.approx(35.0, abs=2.0)
+    x, r = cratered(4e-3)
+    with pytest.raises(ReposeMeasurementError, match="a ring or crater"):
+        _funnel()._measure(x, r, 0, _Sim(), REST)
 
 
 def test_a_pile_that_reaches_the_outlet_is_refused():

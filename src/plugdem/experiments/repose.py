@@ -23,7 +23,7 @@ Angle: :func:`plugdem.experiments.pile.measure_repose_angle`, refused (the same 
 when it cannot be a pile: a clogged funnel (more than ``max_left_in_funnel`` of the
 spheres still in it), too few spheres on the tray, a mean angle outside (0°, 90°) or
 a sector below 0°, a ring or crater (half the sectors or more standing above the apex
-off the axis), a pile grown up to the outlet, or a spread over sectors above
+off the axis, by more than 15 % of the rim's height), a pile grown up to the outlet, or a spread over sectors above
 ``max_sector_sd_deg`` (no cone).
 The funnel's outlet must be at least ``MIN_OUTLET_DIAMETERS`` times the largest sphere.
 The tray is a square steel plate of side ``tray_diameter``; spheres that roll off its
@@ -106,6 +106,13 @@ _RING_MIN_RADIUS_D = 4.0
 #: a rough cohesive summit off it on one side (24 Dec, second session: a standard pile at
 #: γ = 0.003 J/m², μs 0.2, μr 0.2 peaked 6.9 mm = 6.5 d̄ off the axis, 2.2 d̄ above it)
 _RING_MIN_SECTOR_SHARE = 0.5
+#: ... and the dip below that rim is deeper than this share of the rim's height: a
+#: shallow dip in a tall pile's top is a cratered summit (the stream of a cohesive
+#: substrate out of the outlet lands round its rim; 24 Dec, the pile of Table 12 run 9 at
+#: γ = 0.003 J/m² stood 31.1 mm high with a 2.3 mm dip, 7 %), measured on its flanks and
+#: reported (``info["measurement"]["summit_crater_depth_mm"]``); the ring a cohesive
+#: charge leaves when it falls out as one plug (10 mm round a 3.5 mm centre) is refused
+_CRATER_MAX_DEPTH_SHARE = 0.15
 
 
 def _surface_map(x, r, bin_width: float) -> dict:
@@ -598,24 +605,29 @@ class Repose(Experiment):
             off = _highest_off_axis(angle, _RING_MIN_RADIUS_D * d_mean)
             above = [(z, rr) for z, rr in off
                      if z > angle.height_m + _RING_TOLERANCE_D * d_mean]
+            raised_sectors, crater_depth = len(above), 0.0
             if off and len(above) >= _RING_MIN_SECTOR_SHARE * len(off):
                 z_off, r_off = max(above)
-                raise ReposeMeasurementError(
-                    f"repose: no cone: in {len(above)} of {len(off)} sectors the surface "
-                    f"stands above the apex ({angle.height_m * 1e3:.1f} mm) off the axis, "
-                    f"highest {z_off * 1e3:.1f} mm at {r_off * 1e3:.1f} mm from it: a ring "
-                    f"or crater, not a pile")
-            raised_sectors = len(above)
+                crater_depth = z_off - angle.height_m
+                if crater_depth > _CRATER_MAX_DEPTH_SHARE * z_off:
+                    raise ReposeMeasurementError(
+                        f"repose: no cone: in {len(above)} of {len(off)} sectors the surface "
+                        f"stands above the apex ({angle.height_m * 1e3:.1f} mm) off the "
+                        f"axis, highest {z_off * 1e3:.1f} mm at {r_off * 1e3:.1f} mm from "
+                        f"it, a dip of {100 * crater_depth / z_off:.0f} % of that height "
+                        f"(more than {100 * _CRATER_MAX_DEPTH_SHARE:g} %): a ring or "
+                        f"crater, not a pile")
             if angle.std_deg > self.max_sector_sd_deg:
                 raise ReposeMeasurementError(
                     f"repose: no cone: the sectors spread {angle.std_deg:.1f} deg (sd) "
                     f"about {angle.angle_deg:.1f} deg, more than max_sector_sd_deg = "
                     f"{self.max_sector_sd_deg:g}")
         else:
-            raised_sectors = 0
+            raised_sectors, crater_depth = 0, 0.0
         return angle, {"valid": not problems, "problems": problems,
                        "particles_on_tray": int(len(r)),
                        "sectors_raised_off_axis": raised_sectors,
+                       "summit_crater_depth_mm": 1e3 * crater_depth,
                        "particles_left_in_funnel": int(n_funnel)}
 
     def _vtk_dir(self):
