@@ -14,7 +14,8 @@
 GAMMA (J/m²) is ``interactions.substrate-substrate.surface_energy`` for the run (0: none);
 the bed is made of the study's sizes (``particle_scale`` 1) and is unbonded unless the
 last argument is ``bonded``; every other value is the preset's. Prints one JSON line:
-the sliding angle, the bed, the run's info and its wall time.
+the sliding angle, the bed, the run's info and its wall time (the lines of the runs
+quoted in docs/experiments/slide.md §8b are kept in ``records/slide_cohesion.jsonl``).
 """
 
 import json

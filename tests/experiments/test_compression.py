@@ -129,7 +129,9 @@ def test_quick_run_yields_at_a_positive_finite_force(base):
     assert r.info["yield"]["fit_r_squared"] > 0.95
     assert r.info["support_inclination_deg"] == pytest.approx(18.49, abs=0.01)
     assert r.info["bonds_initial"] > 1000 and r.info["bonds_broken"] > 0
-    assert r.info["particles_lost"] <= 10  # 8 at 9 mm of travel (seed 0): squeezed off
+    # a few spheres squeezed out past the platen's edge, not the specimen falling apart
+    # (seed 0 at 9 mm of travel: 8 of 899 with JKR gamma 0.0007, 11 with 0.003)
+    assert r.info["particles_lost"] <= 0.02 * r.info["particles"]
     d, f = r.curves["displacement_mm"], r.curves["force_n"]
     assert d[-1] == pytest.approx(9.0, abs=0.01)
     assert np.all(f[d < -0.05] == 0.0)  # the platen starts clear of the specimen

@@ -91,8 +91,12 @@ def test_bad_settings(kw, word):
 # ---------------------------------------------------------------- quick runs
 @pytest.fixture(scope="module")
 def unbonded():
+    """Unbonded and without the preset's JKR cohesion: cohesionless spheres (24 Dec, quick,
+    seed 0: c 7.49 kPa at gamma 0, 8.49 at 0.0007, 9.22 at 0.003 J/m2 with phi 18.95,
+    18.71, 18.27 deg)."""
     return DirectShear(quick=True, threads=1, bonded=False,
-                       normal_stresses_kpa=[50, 125, 200]).run({}, seed=0)
+                       normal_stresses_kpa=[50, 125, 200]).run(
+        {"interactions.substrate-substrate.surface_energy": 0.0}, seed=0)
 
 
 def test_cohesionless_specimen_has_no_cohesion(unbonded):
