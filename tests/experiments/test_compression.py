@@ -71,7 +71,7 @@ def test_inclined_support_lays_one_face_on_it_and_the_other_level():
 def test_registered_and_settings_resolved():
     assert get_experiment("compression") is Compression
     q, s = Compression(quick=True), Compression()
-    assert (q.platen_speed_m_s, q.max_displacement_m, q.relax_time_s) == (0.1, 12e-3, 0.01)
+    assert (q.platen_speed_m_s, q.max_displacement_m, q.relax_time_s) == (0.1, 9e-3, 0.01)
     assert (s.platen_speed_m_s, s.max_displacement_m, s.relax_time_s) == (0.01, 8e-3, 0.05)
     assert s.support == "inclined" and s.platform_inclination_deg is None
     settings = q.settings_record()
@@ -125,15 +125,15 @@ def test_quick_run_yields_at_a_positive_finite_force(base):
     fy, dy, k = r["yield_force_n"], r["yield_displacement_mm"], r["elastic_slope_n_per_mm"]
     assert r.info["yield"]["found"]
     assert math.isfinite(fy) and 0 < fy <= r.info["peak_force_n"] * 1.05
-    assert 0 < dy < 12.0 and k > 0
+    assert 0 < dy < 9.0 and k > 0
     assert r.info["yield"]["fit_r_squared"] > 0.95
     assert r.info["support_inclination_deg"] == pytest.approx(18.49, abs=0.01)
     assert r.info["bonds_initial"] > 1000 and r.info["bonds_broken"] > 0
     # a few spheres squeezed out past the platen's edge, not the specimen falling apart
-    # (seed 0: 8 of 899 at 9 mm of travel with JKR gamma 0.0007; 22 at 12 mm with 0.003)
+    # (seed 0, 9 mm of travel: 8 of 899 with JKR gamma 0.0007, 11 with 0.003; 22 at 12 mm)
     assert r.info["particles_lost"] <= 0.03 * r.info["particles"]
     d, f = r.curves["displacement_mm"], r.curves["force_n"]
-    assert d[-1] == pytest.approx(12.0, abs=0.01)
+    assert d[-1] == pytest.approx(9.0, abs=0.01)
     assert np.all(f[d < -0.05] == 0.0)  # the platen starts clear of the specimen
     assert np.all(np.isnan(r.curves["fit_force_n"][d < 0]))
     # the force rises with the displacement up to the yield

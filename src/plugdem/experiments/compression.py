@@ -77,11 +77,11 @@ from plugdem.presets import Preset, as_preset, expand_aliases, simulation_from
 Support = Literal["inclined", "upright"]
 SUPPORTS = get_args(Support)
 
-#: quick: the quick composite (particles × 2.5), a fast platen, 12 mm of travel (past the
-#: quick composite's yield: at ≈ 5 mm without cohesion, 6–8 mm with the preset's JKR γ =
-#: 0.003 J/m², where 9 mm left one run of the quick campaign's ascent unyielded); standard: the full-size composite (≈ 20k
+#: quick: the quick composite (particles × 2.5), a fast platen, 9 mm of travel (past the
+#: quick composite's yield at ≈ 5–6 mm; further, from ≈ 10 mm, the plug compacts against
+#: the support and the force climbs steeply, which the yield fit cannot take); standard: the full-size composite (≈ 20k
 #: particles), a slower platen and 8 mm (see the module docstring for the costs)
-QUICK = dict(platen_speed_m_s=0.1, max_displacement_m=12e-3, relax_time_s=0.01)
+QUICK = dict(platen_speed_m_s=0.1, max_displacement_m=9e-3, relax_time_s=0.01)
 STANDARD = dict(platen_speed_m_s=0.01, max_displacement_m=8e-3, relax_time_s=0.05)
 
 
@@ -147,7 +147,7 @@ class Compression(Experiment):
     or standard value):
         support: ``"inclined"`` (default) or ``"upright"``.
         platen_speed_m_s: top platen speed (quick 0.1, standard 0.01 m/s).
-        max_displacement_m: platen travel beyond the specimen's top (quick 12 mm,
+        max_displacement_m: platen travel beyond the specimen's top (quick 9 mm,
             standard 8 mm).
         relax_time_s: relaxation on the support before loading (quick 0.01, std 0.05 s).
         initial_gap_m: platen start above the highest sphere (0.5 mm).
