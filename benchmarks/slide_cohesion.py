@@ -40,7 +40,8 @@ exp = Slide(bed_length_mm=L, bed_width_mm=W, bed_height_mm=H, particle_scale=1.0
             tilt_rate_deg_s=rate, bonded=bonded, threads=1)
 params = {"interactions.substrate-substrate.surface_energy": gamma, **extra}
 r = exp.run(params, seed=0)
-out = {"name": name, "gamma": gamma, "bed_mm": [L, W, H], "tilt_deg_s": rate, "bonded": bonded, "set": extra,
+out = {"name": name, "gamma": gamma, "bed_mm": [L, W, H], "tilt_deg_s": rate, "bonded": bonded,
+       "set": extra,
        "sliding_angle_deg": r["sliding_angle_deg"],
        "info": {k: v for k, v in r.info.items() if isinstance(v, int | float | str | bool)},
        "wall_s": time.perf_counter() - t0}

@@ -79,8 +79,9 @@ SUPPORTS = get_args(Support)
 
 #: quick: the quick composite (particles × 2.5), a fast platen, 9 mm of travel (past the
 #: quick composite's yield at ≈ 5–6 mm; further, from ≈ 10 mm, the plug compacts against
-#: the support and the force climbs steeply, which the yield fit cannot take); standard: the full-size composite (≈ 20k
-#: particles), a slower platen and 8 mm (see the module docstring for the costs)
+#: the support and the force climbs steeply, which the yield fit cannot take); standard:
+#: the full-size composite (≈ 20k particles), a slower platen and 8 mm (see the module
+#: docstring for the costs)
 QUICK = dict(platen_speed_m_s=0.1, max_displacement_m=9e-3, relax_time_s=0.01)
 STANDARD = dict(platen_speed_m_s=0.01, max_displacement_m=8e-3, relax_time_s=0.05)
 

@@ -23,8 +23,8 @@ Angle: :func:`plugdem.experiments.pile.measure_repose_angle`, refused (the same 
 when it cannot be a pile: a clogged funnel (more than ``max_left_in_funnel`` of the
 spheres still in it), too few spheres on the tray, a mean angle outside (0°, 90°) or
 a sector below 0°, a ring or crater (half the sectors or more standing above the apex
-off the axis, by more than 15 % of the rim's height), a pile grown up to the outlet, or a spread over sectors above
-``max_sector_sd_deg`` (no cone).
+off the axis, by more than 15 % of the rim's height), a pile grown up to the outlet, or a
+spread over sectors above ``max_sector_sd_deg`` (no cone).
 The funnel's outlet must be at least ``MIN_OUTLET_DIAMETERS`` times the largest sphere.
 The tray is a square steel plate of side ``tray_diameter``; spheres that roll off its
 edge leave the domain and are removed (counted in the result). The filled funnel/tube
