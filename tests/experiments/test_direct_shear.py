@@ -91,9 +91,8 @@ def test_bad_settings(kw, word):
 # ---------------------------------------------------------------- quick runs
 @pytest.fixture(scope="module")
 def unbonded():
-    """Unbonded and without the preset's JKR cohesion: cohesionless spheres (24 Dec, quick,
-    seed 0: c 7.49 kPa at gamma 0, 8.49 at 0.0007, 9.22 at 0.003 J/m2 with phi 18.95,
-    18.71, 18.27 deg)."""
+    """Unbonded and without the preset's JKR cohesion: cohesionless spheres (the preset's
+    γ raises the quick intercept by 1-2 kPa, past this test's bound at 0.003 J/m²)."""
     return DirectShear(quick=True, threads=1, bonded=False,
                        normal_stresses_kpa=[50, 125, 200]).run(
         {"interactions.substrate-substrate.surface_energy": 0.0}, seed=0)
