@@ -103,8 +103,7 @@ _RING_TOLERANCE_D = 1.0
 #: peaked 2.3 d̄ off the axis, 1.1 d̄ above the axis bins) ...
 _RING_MIN_RADIUS_D = 4.0
 #: ... in at least this share of the sectors: a ring or a crater stands round the axis,
-#: a rough cohesive summit off it on one side (24 Dec, second session: a standard pile at
-#: γ = 0.003 J/m², μs 0.2, μr 0.2 peaked 6.9 mm = 6.5 d̄ off the axis, 2.2 d̄ above it)
+#: a rough cohesive summit off it stands on one side and raises one or two sectors
 _RING_MIN_SECTOR_SHARE = 0.5
 #: ... and the dip below that rim is deeper than this share of the rim's height: a
 #: shallow dip in a tall pile's top is a cratered summit (the stream of a cohesive
