@@ -18,23 +18,33 @@ the sliding angle, the bed, the run's info and its wall time (the lines of the r
 quoted in docs/experiments/slide.md §8b are kept in ``records/slide_cohesion.jsonl``).
 """
 
+import argparse
 import json
-import sys
 import time
 
 from plugdem.experiments.slide import Slide
 
-argv, extra = [], {}
-it = iter(sys.argv[1:])
-for a in it:
-    if a == "--set":
-        key, _, value = next(it).partition("=")
-        extra[key] = float(value)
-    else:
-        argv.append(a)
-name, gamma = argv[0], float(argv[1])
-L, W, H, rate = (float(x) for x in (argv[2:6] if len(argv) > 5 else (20, 20, 6, 10)))
-bonded = len(argv) > 6 and argv[6] == "bonded"
+
+def _key_value(text: str) -> tuple[str, float]:
+    key, sep, value = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"--set wants KEY=VALUE, got {text!r}")
+    return key, float(value)
+
+
+ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+ap.add_argument("name")
+ap.add_argument("gamma", type=float, help="substrate-substrate JKR surface energy, J/m^2")
+ap.add_argument("bed", nargs="*", help="L W H RATE (mm, mm, mm, deg/s) [bonded]; "
+                "default the small bed 20 20 6 10")
+ap.add_argument("--set", dest="extra", type=_key_value, action="append", default=[],
+                metavar="KEY=VALUE", help="any other preset value for the run (repeatable)")
+args = ap.parse_args()
+name, gamma, extra = args.name, args.gamma, dict(args.extra)
+bonded = args.bed[4:5] == ["bonded"]
+if len(args.bed) not in (0, 4, 5) or (len(args.bed) == 5 and not bonded):
+    ap.error(f"bed: give L W H RATE [bonded], got {args.bed}")
+L, W, H, rate = (float(x) for x in (args.bed[:4] or (20, 20, 6, 10)))
 t0 = time.perf_counter()
 exp = Slide(bed_length_mm=L, bed_width_mm=W, bed_height_mm=H, particle_scale=1.0,
             tilt_rate_deg_s=rate, bonded=bonded, threads=1)
