@@ -57,6 +57,7 @@ def reduce_and_integrate(P, L, O, blocks):
     roll_s = P.roll_s
     inv_m = P.inv_mass
     inv_I = P.inv_inertia
+    gscale = P.gravity_scale
     flags = P.flags
     fext = P.fext
     text = P.text
@@ -109,8 +110,9 @@ def reduce_and_integrate(P, L, O, blocks):
             fl = flags[i]
             if (fl & FIX_TRANSLATION) == 0:
                 im = inv_m[i]
+                gs = gscale[i]  # 1 unless the inertia was scaled: the weight stays m g
                 if local_damping > 0.0:
-                    mi = 1.0 / im
+                    mi = gs / im
                     fx, fy, fz = _damped(fx + fext[i, 0] + mi * gx, fy + fext[i, 1] + mi * gy,
                                          fz + fext[i, 2] + mi * gz, v[i, 0], v[i, 1], v[i, 2],
                                          local_damping)
@@ -118,9 +120,9 @@ def reduce_and_integrate(P, L, O, blocks):
                     v[i, 1] += fy * im * dt
                     v[i, 2] += fz * im * dt
                 else:
-                    v[i, 0] += ((fx + fext[i, 0]) * im + gx) * dt
-                    v[i, 1] += ((fy + fext[i, 1]) * im + gy) * dt
-                    v[i, 2] += ((fz + fext[i, 2]) * im + gz) * dt
+                    v[i, 0] += ((fx + fext[i, 0]) * im + gx * gs) * dt
+                    v[i, 1] += ((fy + fext[i, 1]) * im + gy * gs) * dt
+                    v[i, 2] += ((fz + fext[i, 2]) * im + gz * gs) * dt
             if (fl & FIX_ROTATION) == 0:
                 ii = inv_I[i] * dt
                 qx = tx + text[i, 0]

@@ -50,6 +50,8 @@ Particles = namedtuple("Particles", [
     "fext",            # (N, 3) float64, N: constant external force
     "text",            # (N, 3) float64, N m: constant external torque
     "contact_radius",  # (N,) float64, m: bonding range (a bond may break beyond it)
+    "gravity_scale",   # (N,) float64: share of ``mass`` gravity pulls (1 unless the
+                       # inertia was scaled: Simulation.scale_inertia)
 ])
 
 #: the half neighbour list of particle pairs (CSR by owner) and its per-slot state

@@ -461,6 +461,51 @@ class Simulation:
         if torques is not None:
             self._state.text[s] = self._vec(torques, len(s), "torques")
 
+    def scale_inertia(self, factor: float, ids=None) -> None:
+        """Multiply the inertial mass and moment of inertia of particles by ``factor``
+        (≥ 1), keeping their weight (what gravity pulls stays the physical mass).
+
+        Inertia (mass) scaling, for quasi-static loading only: a few light, stiff
+        spheres (a bonded root) that alone set Δt can be made to answer as slowly as the
+        rest, and Δt (``dt=None``) rises to what the rest allows. Their accelerations
+        under a given force fall by ``factor``: use it where inertia does not matter,
+        and show it does not (the same run with and without). ``ids``: the particles
+        (None: all). Call it before the first run for a larger Δt; afterwards the fixed
+        Δt stays (still stable: heavier particles only lower the frequencies).
+        :meth:`inertia_scale_for` gives the factor that lifts their limit to the rest's.
+        """
+        f = float(factor)
+        if not (math.isfinite(f) and f >= 1.0):
+            raise ValueError(f"scale_inertia: factor must be a finite number ≥ 1 (it only "
+                             f"makes particles heavier), got {factor!r}")
+        if f == 1.0:
+            return
+        self._state.scale_inertia(self._slots(ids), f)
+
+    def inertia_scale_for(self, ids) -> float:
+        """The smallest :meth:`scale_inertia` factor (≥ 1) for ``ids`` at which they no
+        longer set the automatic Δt: their Rayleigh time and bond periods scaled up to
+        the limit of the other particles and bonds (1 when they do not set it now)."""
+        slots = self._slots(ids)
+        st = self._state
+
+        def auto_dt(factor: float) -> float:  # Δt with ``slots`` scaled, on copies
+            trial = copy.copy(st)
+            trial.mass, trial.inv_mass = st.mass.copy(), st.inv_mass.copy()
+            trial.inv_inertia = st.inv_inertia.copy()
+            trial.gravity_scale = st.gravity_scale.copy()
+            trial.scale_inertia(slots, factor)
+            return self._clock.auto(trial, self._bonds)
+
+        other = auto_dt(1e12)  # as if infinitely heavy: what the others allow
+        factor = 1.0
+        for _ in range(8):  # Rayleigh time and root-root bonds go as √factor; a bond to
+            dt = auto_dt(factor)  # a lighter neighbour a little slower: iterate
+            if dt >= 0.999 * other:
+                break
+            factor *= (other / dt) ** 2
+        return factor
+
     def set_fixed(self, fixed, ids=None) -> None:
         s = self._slots(ids)
         self._state.flags[s] = self._flags(fixed, len(s))

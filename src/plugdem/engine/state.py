@@ -17,7 +17,8 @@ FIX_TRANSLATION = 1
 FIX_ROTATION = 2
 
 _VEC_FIELDS = ("x", "v", "w", "f", "t", "fext", "text")
-_SCALAR_FIELDS = ("radius", "contact_radius", "mass", "inv_mass", "inv_inertia", "roll_s")
+_SCALAR_FIELDS = ("radius", "contact_radius", "mass", "inv_mass", "inv_inertia", "roll_s",
+                  "gravity_scale")
 _INT_FIELDS = {"material": np.int32, "flags": np.uint8, "ids": np.int64}
 
 
@@ -26,7 +27,9 @@ class ParticleState:
 
     x, v, w (m, m/s, rad/s), f and t (contact force N and torque N·m of the last step),
     fext, text (constant external force and torque), radius, contact_radius (m; decides
-    bonding), mass (kg), inv_mass, inv_inertia (1/(2/5 m R²)), material (index),
+    bonding), mass (kg: the inertial mass), inv_mass, inv_inertia (1/(2/5 m R²)),
+    gravity_scale (the share of ``mass`` that gravity pulls: 1, or 1/s for a sphere whose
+    inertia was scaled by s, :meth:`scale_inertia`), material (index),
     flags (bit 1: translation held, bit 2: rotation held), ids (stable ids).
     """
 
@@ -56,7 +59,7 @@ class ParticleState:
             "fext": np.zeros((n, 3)), "text": np.zeros((n, 3)),
             "radius": radii, "contact_radius": contact_radii, "mass": mass,
             "inv_mass": 1.0 / mass, "inv_inertia": 1.0 / (0.4 * mass * radii**2),
-            "roll_s": np.zeros(n),
+            "roll_s": np.zeros(n), "gravity_scale": np.ones(n),
             "material": np.full(n, material_index, dtype=np.int32),
             "flags": flags.astype(np.uint8),
             "ids": np.arange(self.next_id, self.next_id + n, dtype=np.int64),
@@ -76,12 +79,29 @@ class ParticleState:
         """The arrays as the kernels take them (the arrays themselves, not copies)."""
         return Particles(self.x, self.v, self.w, self.f, self.t, self.roll_s, self.radius,
                          self.mass, self.inv_mass, self.inv_inertia, self.material,
-                         self.flags, self.fext, self.text, self.contact_radius)
+                         self.flags, self.fext, self.text, self.contact_radius,
+                         self.gravity_scale)
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {name: getattr(self, name) for name in (*_VEC_FIELDS, *_SCALAR_FIELDS, *_INT_FIELDS)}
 
+    def scale_inertia(self, slots: np.ndarray, factor: float) -> None:
+        """Multiply the inertial mass and moment of inertia of ``slots`` by ``factor``,
+        keeping their weight: ``gravity_scale`` falls by the same factor, so that the
+        kernels' m·g·gravity_scale stays the physical weight."""
+        self.mass[slots] *= factor
+        self.inv_mass[slots] = 1.0 / self.mass[slots]
+        self.inv_inertia[slots] /= factor
+        self.gravity_scale[slots] /= factor
+
+    @property
+    def physical_mass(self) -> np.ndarray:
+        """The mass gravity pulls (kg): ``mass · gravity_scale``."""
+        return self.mass * self.gravity_scale
+
     def load_arrays(self, data: dict[str, np.ndarray], next_id: int) -> None:
+        if "gravity_scale" not in data:  # saved before inertia could be scaled
+            data = {**data, "gravity_scale": np.ones(len(data["radius"]))}
         for name in (*_VEC_FIELDS, *_SCALAR_FIELDS, *_INT_FIELDS):
             setattr(self, name, np.ascontiguousarray(data[name]))
         self.next_id = int(next_id)
@@ -116,7 +136,10 @@ class ParticleView:
     torques = property(lambda s: s._get("t"))
     radii = property(lambda s: s._get("radius"))
     contact_radii = property(lambda s: s._get("contact_radius"))
-    masses = property(lambda s: s._get("mass"))
+    #: the physical masses (kg), which gravity pulls; :attr:`inertial_masses` differ from
+    #: them where ``Simulation.scale_inertia`` scaled the inertia
+    masses = property(lambda s: s._sim._state.physical_mass[s._order()])
+    inertial_masses = property(lambda s: s._get("mass"))
     material_indices = property(lambda s: s._get("material"))
 
     @property

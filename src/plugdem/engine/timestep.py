@@ -40,14 +40,23 @@ class TimeStep:
 
     def rayleigh_time(self, st: ParticleState) -> float:
         """Smallest Rayleigh time T_R over the particles present (s):
-        :func:`plugdem.engine.integrate.rayleigh_time` of each material's smallest."""
+        :func:`plugdem.engine.integrate.rayleigh_time` of each material's smallest (with
+        the density a scaled inertia gives it, ρ / gravity_scale)."""
         if len(st) == 0:
             raise ValueError("rayleigh_time: no particles yet")
         best = math.inf
         for mi in np.unique(st.material):
             mat = self.materials[int(mi)]
-            rmin = float(st.radius[st.material == mi].min())
-            best = min(best, rayleigh_time(rmin, mat.density, mat.G, mat.poisson))
+            mine = st.material == mi
+            gs = st.gravity_scale[mine]
+            if np.all(gs == 1.0):
+                rmin = float(st.radius[mine].min())
+                best = min(best, rayleigh_time(rmin, mat.density, mat.G, mat.poisson))
+            else:  # scaled inertia (Simulation.scale_inertia): the density it acts with
+                rho = mat.density / gs
+                k = int(np.argmin(st.radius[mine] * np.sqrt(rho)))
+                best = min(best, rayleigh_time(float(st.radius[mine][k]), float(rho[k]),
+                                               mat.G, mat.poisson))
         return best
 
     def current(self, st: ParticleState, bonds) -> float:

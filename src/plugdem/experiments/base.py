@@ -24,11 +24,11 @@ from dataclasses import dataclass, field
 from numbers import Integral
 from pathlib import Path
 from types import UnionType
-from typing import Any, ClassVar, Literal, TypeVar, Union, get_args, get_origin
+from typing import Annotated, Any, ClassVar, Literal, TypeVar, Union, get_args, get_origin
 
 import annotated_types
 import numpy as np
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 import plugdem
 
@@ -249,6 +249,31 @@ def setting_plug_options(experiment: str, plug_options: Mapping | None) -> dict:
         raise ValueError(f"{experiment}: plug_options may not set 'quick' or 'remove_cell' "
                          "(use the experiment's quick flag)")
     return out
+
+
+def root_inertia_field(default: float | str = 1.0):
+    """The ``root_inertia_scale`` setting of a quasi-static test on the plug composite:
+    1 (off), a factor ≥ 1, or ``"auto"`` (:func:`scale_root_inertia`)."""
+    return Field(default, json_schema_extra=DIMENSIONLESS, description=(
+        "inertia scaling of the root spheres, weight kept (Simulation.scale_inertia): 1 "
+        "off, a factor >= 1, or 'auto': the factor at which the root no longer sets the "
+        "time step (docs/calibration-study.md, 'Where the time goes')"))
+
+
+RootInertiaScale = Annotated[float, Field(ge=1.0)] | Literal["auto"]
+
+
+def scale_root_inertia(sim, root_ids, setting: float | str) -> dict[str, float]:
+    """Scale the inertia of the root spheres ``root_ids`` of ``sim`` before its first
+    run (``setting``: 1 off, a factor, or ``"auto"``:
+    ``Simulation.inertia_scale_for``); returns what a result's info records: the
+    factor and Δt without and with it."""
+    dt0 = float(sim.dt)
+    factor = (sim.inertia_scale_for(root_ids) if setting == "auto" else float(setting))
+    if len(root_ids):
+        sim.scale_inertia(factor, root_ids)
+    return {"root_inertia_scale": float(factor), "dt_unscaled_s": dt0,
+            "dt_s": float(sim.dt)}
 
 
 def set_rolling_stick(sim, on: bool) -> None:

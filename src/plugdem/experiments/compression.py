@@ -63,8 +63,12 @@ from plugdem.experiments.base import (
     ExperimentSettings,
     Response,
     Result,
+    RootInertiaScale,
     break_curves,
     register,
+    root_inertia_field,
+    scale_root_inertia,
+    set_rolling_stick,
     setting_plug_options,
     setting_threads,
     wall_material,
@@ -132,6 +136,12 @@ class CompressionSettings(ExperimentSettings):
     linear_fraction: float = Field(0.8, gt=0.0, le=1.0, description="the linear stage "
                                    "starts where the slope first reaches this × the elastic "
                                    "slope")
+    root_inertia_scale: RootInertiaScale = root_inertia_field("auto")
+    rolling_stick: bool = Field(True, description=(
+        "integrate the EDEM-standard rolling torque with its static branch "
+        "(ContactOptions.rolling_stick): without it the substrate creeps at a rate that "
+        "grows with the time step and the response depends on dt (docs/experiments/"
+        "compression.md, 'Time step and rolling')"))
 
     @model_validator(mode="after")
     def _inclination_needs_the_platform(self):
@@ -159,6 +169,11 @@ class Compression(Experiment):
         fit_degree (6), yield_method (``"slope_fraction"`` | ``"max_curvature"``),
         slope_fraction (0.5), linear_fraction (0.8): the yield-point method
         (:func:`plugdem.experiments.yield_point.find_yield`).
+        root_inertia_scale: 1 (off), a factor ≥ 1 or ``"auto"`` (default): the root
+            spheres' inertia scaled, their weight kept, so that they no longer set Δt
+            (:func:`plugdem.experiments.base.scale_root_inertia`).
+        rolling_stick: the rolling torque with its static branch (default True; without
+            it the response depends on Δt).
         plug_options: extra settings of the composite (``quick_scale``, ``root_mode``,
             ``root_sphere_diameter``, …; :func:`plugdem.build.composite.plug_settings`).
         threads: numba threads (None: the engine's choice); not a setting of the test
@@ -190,7 +205,8 @@ class Compression(Experiment):
                  sample_every_m: float = 5e-6, relax_damping: float = 0.5,
                  local_damping: float = 0.0, fit_degree: int = 6,
                  yield_method: str = "slope_fraction", slope_fraction: float = 0.5,
-                 linear_fraction: float = 0.8, plug_options: dict | None = None,
+                 linear_fraction: float = 0.8, root_inertia_scale: float | str = "auto",
+                 rolling_stick: bool = True, plug_options: dict | None = None,
                  threads: int | None = None, **kw):
         super().__init__(**kw)
         default = QUICK if self.quick else STANDARD
@@ -201,7 +217,8 @@ class Compression(Experiment):
             initial_gap_m=initial_gap_m, platform_inclination_deg=platform_inclination_deg,
             sample_every_m=sample_every_m, relax_damping=relax_damping,
             local_damping=local_damping, fit_degree=fit_degree, yield_method=yield_method,
-            slope_fraction=slope_fraction, linear_fraction=linear_fraction))
+            slope_fraction=slope_fraction, linear_fraction=linear_fraction,
+            root_inertia_scale=root_inertia_scale, rolling_stick=rolling_stick))
         self._keep_settings(cfg)
         self.plug_options = setting_plug_options("compression", plug_options)
         self._threads = setting_threads("compression", threads)
@@ -257,7 +274,11 @@ class Compression(Experiment):
     def _run(self, params, seed):
         pre = self._preset().with_params(params)  # Table 16 names expand there
         sim, ids, binfo, incl_deg = self._build(pre, seed)
-        mass = float(np.sum(sim.particles.masses))
+        set_rolling_stick(sim, self.rolling_stick)
+        p = sim.particles
+        inertia = scale_root_inertia(sim, p.ids[p.materials == "root"],
+                                     self.root_inertia_scale)
+        mass = float(np.sum(p.masses))
         # relax on the support
         sim.local_damping = self.relax_damping
         sim.run(duration=self.relax_time_s, progress=self.progress)
@@ -319,6 +340,7 @@ class Compression(Experiment):
                 "specimen_top_z_m": z_top, "particles": int(len(ids)),
                 "particles_lost": len(sim.removed_ids), "bonds_initial": bonds0,
                 "bonds_broken": len(breaks), "dt_s": sim.dt, "steps": sim.step_count,
+                "inertia": inertia,
                 "sample_every_steps": every,
                 "parameters_expanded": expand_aliases(params),
                 "peak_force_n": float(force.max()) if force.size else math.nan}

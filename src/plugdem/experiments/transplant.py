@@ -84,7 +84,10 @@ from plugdem.experiments.base import (
     ExperimentSettings,
     Response,
     Result,
+    RootInertiaScale,
     register,
+    root_inertia_field,
+    scale_root_inertia,
     setting_plug_options,
     setting_threads,
     wall_material,
@@ -151,6 +154,7 @@ class TransplantSettings(ExperimentSettings):
     drain_hole_diameter_m: float = Field(6e-3, ge=0.0, le=0.02)
     tray_layout: Literal["cell", "tray"] = "tray"
     cell_pitch_m: float = Field(0.034, gt=0.0, le=0.1)
+    root_inertia_scale: RootInertiaScale = root_inertia_field(1.0)
     relax_s: float = Field(0.01, ge=0.0, le=1.0)
     relax_damping: float = Field(0.5, ge=0.0, lt=1.0)
     start_gap_m: float = Field(1e-3, ge=0.0, le=0.02)
@@ -498,6 +502,7 @@ class Transplant(Experiment):
         p0 = sim.particles
         sub_mass0 = float(np.sum(p0.masses[np.isin(p0.ids, ids[is_sub])]))
         root_ids = ids[is_root]
+        inertia = scale_root_inertia(sim, root_ids, s.root_inertia_scale)
         # the crown: the root's highest sphere, where the stem would be
         crown_id = int(root_ids[np.argmax(spec.positions[is_root, 2])])
         sub_ids = ids[is_sub]
@@ -578,7 +583,7 @@ class Transplant(Experiment):
                 "bonds_broken_by_pair": breaks["by_pair"],
                 "bonds_broken_by_phase": breaks["by_phase"],
                 "root_damage": breaks["root_damage"],
-                "dt_s": sim.dt, "steps": sim.step_count,
+                "dt_s": sim.dt, "steps": sim.step_count, "inertia": inertia,
                 "success_criterion": (f"≥ {s.success_min_root_fraction:.0%} of the root's mass "
                                       f"clear of the tray and integrity ≥ "
                                       f"{s.success_integrity_percent:g} %"),
