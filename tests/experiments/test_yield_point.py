@@ -140,3 +140,23 @@ def test_rehardening_after_the_peak_is_not_the_elastic_stage():
     assert yp.elastic_slope_at_m < 6.5e-3
     assert yp.elastic_slope_n_per_m == pytest.approx(4000.0, rel=0.1)
     assert 4.5e-3 < yp.yield_displacement_m < 6.5e-3
+
+
+@pytest.mark.parametrize("method", ["slope_fraction", "max_curvature"])
+def test_compaction_upturn_after_a_plateau_is_not_the_elastic_stage(method):
+    """A cohesive plug yields onto a plateau whose slope never reaches 0, then compacts
+    against the support and stiffens beyond its elastic slope (the quick composite at
+    γ = 0.003 J/m², docs/experiments/repose.md §10). The largest slope over the range is
+    then the compaction's: the yield lies at the first bend, not after the upturn."""
+    d = np.linspace(0.0, 12e-3, 2401)
+    u = d / 1e-3
+    s = 0.4
+    # 2 N/mm up to 4 mm, then a 0.2 N/mm plateau, then 6 N/mm of compaction from 8 mm
+    f = (2.0 * u - 1.8 * s * np.logaddexp(0.0, (u - 4.0) / s)
+         + 5.8 * s * np.logaddexp(0.0, (u - 8.0) / s))
+    yp = find_yield(d, f, degree=6, method=method)
+    assert yp.found
+    assert yp.elastic_slope_at_m < 4.5e-3
+    assert yp.elastic_slope_n_per_m == pytest.approx(2000.0, rel=0.2)
+    assert 3.0e-3 < yp.yield_displacement_m < 6.0e-3
+    assert yp.yield_force_n == pytest.approx(8.0, rel=0.2)

@@ -8,10 +8,13 @@ the force–displacement curve" without saying more. plugdem states the method:
    scaled domain for conditioning). The slope :math:`k(\delta) = \hat F'(\delta)` and
    curvature :math:`\hat F''(\delta)` come from the fit, evaluated on 2001 points.
 2. **Elastic slope.** :math:`k_e = \max k(\delta)` over the inner 90 % of the range
-   (the ends of a polynomial fit swing) and before the fit's first maximum (where
-   :math:`k` first falls to 0: a compaction re-hardening after a yield drop is not the
-   elastic stage), at :math:`\delta_e`: the slope of the linear elastic stage, which in a
-   curve with an initial (toe) stage and a yield is the steepest part before the peak.
+   (the ends of a polynomial fit swing) *before the first yield*: up to the first point
+   where the slope has fallen to ``slope_fraction`` × its running maximum (without such
+   a point, up to the fit's first maximum, where :math:`k` falls to 0), at
+   :math:`\delta_e`: the slope of the linear elastic stage, which in a curve with an
+   initial (toe) stage and a yield is the steepest part before the yield. A compaction
+   upturn after the yield (a plateau, then the slope climbing again, even above the
+   elastic one) or a re-hardening after a peak is not the elastic stage.
 3. **Yield** (``method``):
 
    * ``"slope_fraction"`` (default): the first :math:`\delta_y > \delta_e` at which the
@@ -131,14 +134,23 @@ def find_yield(displacement_m, force_n, *, degree: int = 6, method: str = "slope
     k = fit.deriv(1)(g)
     c = fit.deriv(2)(g)
     inner = (g >= d[0] + 0.05 * np.ptp(d)) & (g <= d[-1] - 0.05 * np.ptp(d))
-    # the elastic stage comes before the fit's first maximum: a compaction re-hardening
-    # after a yield drop (or the swing of the fit's end) is not the elastic slope
-    rising = inner & (k > 0)
-    first = int(np.argmax(rising)) if rising.any() else 0
-    falls = np.flatnonzero(inner[first:] & (k[first:] <= 0))
-    window = inner.copy()
-    if falls.size:
-        window[first + int(falls[0]):] = False
+    # the elastic stage is the steepest part *before the first yield*: the running
+    # maximum of the slope, up to where the slope first falls to slope_fraction × that
+    # maximum. A compaction upturn after a plateau (the slope rising again, above the
+    # elastic one, without having fallen to 0) or a re-hardening after a peak is then not
+    # taken for the elastic stage (module docstring, step 2)
+    k_in = np.where(inner, k, -np.inf)
+    run_max = np.maximum.accumulate(k_in)
+    fallen = np.flatnonzero(inner & (run_max > 0) & (k <= slope_fraction * run_max))
+    if fallen.size:
+        window = inner & (np.arange(len(g)) < fallen[0])
+    else:  # no drop within the range: the steepest slope before the fit's first maximum
+        rising = inner & (k > 0)
+        first = int(np.argmax(rising)) if rising.any() else 0
+        falls = np.flatnonzero(inner[first:] & (k[first:] <= 0))
+        window = inner.copy()
+        if falls.size:
+            window[first + int(falls[0]):] = False
     if not window.any():
         window = inner
     ie = int(np.flatnonzero(window)[np.argmax(k[window])])
@@ -147,7 +159,11 @@ def find_yield(displacement_m, force_n, *, degree: int = 6, method: str = "slope
     below = np.flatnonzero(k[: ie + 1] < linear_fraction * k_e)
     i_lin = int(below[-1] + 1) if below.size else 0
     after = np.arange(ie + 1, len(g))
-    after = after[inner[after]] if method == "max_curvature" else after
+    if method == "max_curvature":
+        after = after[inner[after]]
+        # the bend lies before the slope climbs back above k_e (a compaction upturn)
+        back = np.flatnonzero(k[after] > k_e)
+        after = after[: back[0]] if back.size else after
     iy = None
     if k_e > 0 and after.size:
         if method == "slope_fraction":
