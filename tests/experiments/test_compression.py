@@ -154,10 +154,14 @@ def test_stiffer_bonds_give_a_steeper_curve(base):
     stiff = Compression(quick=True, threads=1).run(STIFF_X4, seed=0)
     p = stiff.info["parameters_expanded"]
     assert p["bonds.root-substrate.shear_stiffness_per_area"] == 3.2e7
-    assert stiff["elastic_slope_n_per_mm"] > 1.25 * base["elastic_slope_n_per_mm"]
-    # early in the loading (1 mm) the force is about twice as large
+    # early in the loading (0.5 and 1 mm) the force is about twice as large (2.3 x and
+    # 2.5 x measured, quick, seed 0) ...
     assert _force_at(stiff, 1.0) > 1.8 * _force_at(base, 1.0)
+    assert _force_at(stiff, 0.5) > 1.8 * _force_at(base, 0.5)
+    # ... and stiffer is more brittle: the same strengths are reached at a smaller
+    # deformation (yield at 1.2 mm against 7.7 mm, docs/experiments/compression.md §7)
     assert math.isfinite(stiff["yield_force_n"]) and stiff["yield_force_n"] > 0
+    assert stiff["yield_displacement_mm"] < 0.5 * base["yield_displacement_mm"]
 
 
 def test_same_inputs_same_result():

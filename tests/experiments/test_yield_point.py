@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -160,3 +161,17 @@ def test_compaction_upturn_after_a_plateau_is_not_the_elastic_stage(method):
     assert yp.elastic_slope_n_per_m == pytest.approx(2000.0, rel=0.2)
     assert 3.0e-3 < yp.yield_displacement_m < 6.0e-3
     assert yp.yield_force_n == pytest.approx(8.0, rel=0.2)
+
+
+def test_a_curve_hardening_to_the_end_does_not_yield_in_its_toe():
+    """The quick composite at γ = 0.003 J/m² with the rolling law's static branch hardens
+    over 12 mm (1.8 N at 1 mm, 64 N at 12 mm, no plateau; the curve is stored). Its
+    degree-6 fit wiggles in the toe, where the slope dips to half its running maximum at
+    about 1 mm: that is not a yield (it was taken for one, 2.4 N at 0.95 mm, before the
+    force share was required)."""
+    z = np.load(Path(__file__).parents[1] / "data" / "compression_hardening_curve.npz")
+    d, f = z["displacement_m"].astype(float), z["force_n"].astype(float)
+    assert f.max() > 60.0 and d.max() > 11.9e-3
+    for method in ("slope_fraction", "max_curvature"):
+        yp = find_yield(d, f, degree=6, method=method)
+        assert not yp.found or yp.yield_force_n > 0.3 * f.max(), method

@@ -29,6 +29,7 @@ from typing import Annotated, Any, ClassVar, Literal, TypeVar, Union, get_args, 
 import annotated_types
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic.fields import FieldInfo
 
 import plugdem
 
@@ -161,6 +162,16 @@ def allowed_values(name: str, info) -> str:
     unit = f" {unit}" if unit else ""
     if len(kinds) == 1 and get_origin(kinds[0]) is Literal:
         return f"one of {list(get_args(kinds[0]))}"
+    words = [list(get_args(k)) for k in kinds if get_origin(k) is Literal]
+    if words and len(words) < len(kinds):  # a number or a word: ``≥ 1 or one of ['auto']``
+        numbers = [k for k in kinds if get_origin(k) is not Literal]
+        if len(numbers) == 1 and get_origin(numbers[0]) is Annotated:
+            base, *meta = get_args(numbers[0])
+            part = FieldInfo.from_annotation(Annotated[base, *meta])
+            number = allowed_values(name, part)
+        else:
+            number = "a finite number" + unit
+        return f"{number} or one of {[w for ws in words for w in ws]}"
     if kinds == [bool]:
         return "true or false"
     if len(kinds) == 1 and get_origin(kinds[0]) is tuple:

@@ -88,6 +88,7 @@ from plugdem.experiments.base import (
     register,
     root_inertia_field,
     scale_root_inertia,
+    set_rolling_stick,
     setting_plug_options,
     setting_threads,
     wall_material,
@@ -155,6 +156,10 @@ class TransplantSettings(ExperimentSettings):
     tray_layout: Literal["cell", "tray"] = "tray"
     cell_pitch_m: float = Field(0.034, gt=0.0, le=0.1)
     root_inertia_scale: RootInertiaScale = root_inertia_field(1.0)
+    rolling_stick: bool = Field(True, description=(
+        "integrate the EDEM-standard rolling torque with its static branch "
+        "(ContactOptions.rolling_stick); without it the substrate creeps at a rate that "
+        "grows with the time step (docs/experiments/compression.md)"))
     relax_s: float = Field(0.01, ge=0.0, le=1.0)
     relax_damping: float = Field(0.5, ge=0.0, lt=1.0)
     start_gap_m: float = Field(1e-3, ge=0.0, le=0.02)
@@ -502,6 +507,7 @@ class Transplant(Experiment):
         p0 = sim.particles
         sub_mass0 = float(np.sum(p0.masses[np.isin(p0.ids, ids[is_sub])]))
         root_ids = ids[is_root]
+        set_rolling_stick(sim, s.rolling_stick)
         inertia = scale_root_inertia(sim, root_ids, s.root_inertia_scale)
         # the crown: the root's highest sphere, where the stem would be
         crown_id = int(root_ids[np.argmax(spec.positions[is_root, 2])])

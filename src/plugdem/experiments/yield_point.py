@@ -14,7 +14,9 @@ the force–displacement curve" without saying more. plugdem states the method:
    :math:`\delta_e`: the slope of the linear elastic stage, which in a curve with an
    initial (toe) stage and a yield is the steepest part before the yield. A compaction
    upturn after the yield (a plateau, then the slope climbing again, even above the
-   elastic one) or a re-hardening after a peak is not the elastic stage.
+   elastic one) or a re-hardening after a peak is not the elastic stage. A drop counts
+   only where the fitted force has reached 10 % of its largest (a wiggle of the fit in
+   the toe is not a yield).
 3. **Yield** (``method``):
 
    * ``"slope_fraction"`` (default): the first :math:`\delta_y > \delta_e` at which the
@@ -46,6 +48,10 @@ YieldMethod = Literal["slope_fraction", "max_curvature"]
 METHODS = get_args(YieldMethod)
 #: ``max_curvature``: the least bend that counts, |F''| × range / k_e
 BEND_MIN_RELATIVE = 1e-3
+#: the elastic stage's end (step 2) counts only where the fitted force has reached this
+#: share of its largest value: a wiggle of the fit in the toe of a curve that hardens to
+#: the end (``tests/data/compression_hardening_curve.npz``) is not a yield
+YIELD_MIN_FORCE_SHARE = 0.1
 
 
 @dataclass
@@ -141,7 +147,11 @@ def find_yield(displacement_m, force_n, *, degree: int = 6, method: str = "slope
     # taken for the elastic stage (module docstring, step 2)
     k_in = np.where(inner, k, -np.inf)
     run_max = np.maximum.accumulate(k_in)
-    fallen = np.flatnonzero(inner & (run_max > 0) & (k <= slope_fraction * run_max))
+    # a drop counts once the force has reached YIELD_MIN_FORCE_SHARE of the fit's largest
+    # (inner range): a wiggle of the fit in the toe of a hardening curve is not a yield
+    f_fit = fit(g)
+    loaded = f_fit >= YIELD_MIN_FORCE_SHARE * float(np.max(f_fit[inner], initial=0.0))
+    fallen = np.flatnonzero(inner & loaded & (run_max > 0) & (k <= slope_fraction * run_max))
     if fallen.size:
         window = inner & (np.arange(len(g)) < fallen[0])
     else:  # no drop within the range: the steepest slope before the fit's first maximum
