@@ -155,7 +155,7 @@ class TransplantSettings(ExperimentSettings):
     drain_hole_diameter_m: float = Field(6e-3, ge=0.0, le=0.02)
     tray_layout: Literal["cell", "tray"] = "tray"
     cell_pitch_m: float = Field(0.034, gt=0.0, le=0.1)
-    root_inertia_scale: RootInertiaScale = root_inertia_field(1.0)
+    root_inertia_scale: RootInertiaScale = root_inertia_field("auto")
     rolling_stick: bool = Field(True, description=(
         "integrate the EDEM-standard rolling torque with its static branch "
         "(ContactOptions.rolling_stick); without it the substrate creeps at a rate that "
