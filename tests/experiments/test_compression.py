@@ -98,6 +98,9 @@ def test_registered_and_settings_resolved():
     ({"plug_options": {"quick": False}}, "plug_options"),
     ({"plug_options": {"remove_cell": False}}, "plug_options"),
     ({"threads": 0}, "threads"),
+    ({"root_inertia_scale": 0.5}, "root_inertia_scale"),
+    ({"root_inertia_scale": "fast"}, "root_inertia_scale"),
+    ({"rolling_stick": "sometimes"}, "rolling_stick"),
 ])
 def test_bad_settings(kw, word):
     with pytest.raises(ValueError, match=word):
@@ -138,6 +141,35 @@ def test_quick_run_yields_at_a_positive_finite_force(base):
     assert np.all(np.isnan(r.curves["fit_force_n"][d < 0]))
     # the force rises with the displacement up to the yield
     assert _force_at(r, 0.5 * dy) < _force_at(r, dy)
+    # the root's inertia scaled so that the substrate sets Δt (2.53 → 19.5 µs, × 59)
+    inertia = r.info["inertia"]
+    assert inertia["root_inertia_scale"] == pytest.approx(59.3, rel=0.01)
+    assert inertia["dt_s"] == pytest.approx(r.info["dt_s"])
+    assert inertia["dt_s"] > 7.0 * inertia["dt_unscaled_s"]
+
+
+def test_root_inertia_scaling_changes_the_loading_by_less_than_a_percent():
+    """docs/experiments/compression.md §8: at the same Δt the root's inertia × 59 leaves
+    the force within 0.3 % up to 5 mm (a short run: 2 mm of travel)."""
+    import plugdem.experiments.compression as C
+
+    def run(scale, dt):
+        orig = C.simulation_from
+        C.simulation_from = lambda pre, **kw: orig(pre, dt=dt, **kw)
+        try:
+            return Compression(quick=True, threads=1, root_inertia_scale=scale,
+                               max_displacement_m=2e-3, relax_time_s=0.005).run({}, seed=0)
+        finally:
+            C.simulation_from = orig
+
+    a, b = run(1.0, None), run(59.3, None)
+    assert b.info["inertia"]["dt_s"] > 7.0 * a.info["dt_s"]  # and Δt 7.7 × larger
+    # the weight is kept: the specimen's (physical) mass is the unscaled one
+    assert b.info["specimen_mass_kg"] == pytest.approx(a.info["specimen_mass_kg"], rel=1e-12)
+    c = run(59.3, a.info["dt_s"])  # the scaling alone, at the unscaled Δt
+    for mm in (1.0, 1.5, 2.0):
+        assert _force_at(c, mm) == pytest.approx(_force_at(a, mm), rel=0.01), mm
+        assert _force_at(b, mm) == pytest.approx(_force_at(a, mm), rel=0.01), mm
 
 
 def test_results_and_plots_are_written(base):
