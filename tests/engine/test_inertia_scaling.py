@@ -146,3 +146,18 @@ def test_factor_below_one_is_refused(bad):
     sim, ids = _pair(1.0)
     with pytest.raises(ValueError, match="factor must be a finite number ≥ 1"):
         sim.scale_inertia(bad, ids)
+
+
+def test_a_state_saved_before_the_scale_existed_loads_unscaled():
+    """A checkpoint of the layout before ``gravity_scale``: every particle's weight is its
+    whole mass (gravity_scale 1), and the run continues as the unscaled one."""
+    sim, ids = _pair(1.0)
+    sim.set_velocities([[-1e-3, 0, 0], [1e-3, 0.0, 2e-4]], ids)
+    sim.run(steps=50)
+    config, arrays = sim.state()
+    del arrays["particles/gravity_scale"]
+    old = Simulation.from_state(config, arrays)
+    assert np.array_equal(old._state.gravity_scale, np.ones(2))
+    sim.run(steps=50)
+    old.run(steps=50)
+    assert np.array_equal(old.particles.positions, sim.particles.positions)
