@@ -76,6 +76,7 @@ from plugdem.experiments.base import (
     Result,
     check_output_dir,
     register,
+    set_rolling_stick,
     setting_threads,
 )
 from plugdem.experiments.figures import save_figure
@@ -123,6 +124,10 @@ class DirectShearSettings(ExperimentSettings):
     consolidation_s: float = Field(gt=0, description="longest consolidation under σ_n (s)")
     preparation_stress_kpa: float = Field(default=50.0, gt=0)
     dt_rayleigh_fraction: float = Field(default=0.05, gt=0, le=0.4)
+    rolling_stick: bool = Field(False, description=(
+        "integrate the EDEM-standard rolling torque with its static branch while "
+        "consolidating and shearing (ContactOptions.rolling_stick); not part of the "
+        "specimen's preparation (docs/experiments/compression.md section 8)"))
     servo_gain_factor: float = Field(default=0.05, gt=0, le=0.5)
     servo_max_speed_mm_s: float = Field(gt=0)
     smoothing_mm: float = Field(default=0.2, ge=0)
@@ -258,7 +263,8 @@ class DirectShear(Experiment):
                  bonded: bool = True, bond_stage: str = "consolidated",
                  area_correction: bool = False, consolidation_s: float | None = None,
                  preparation_stress_kpa: float = 50.0, dt_rayleigh_fraction: float = 0.05,
-                 servo_gain_factor: float = 0.05, servo_max_speed_mm_s: float | None = None,
+                 rolling_stick: bool = False, servo_gain_factor: float = 0.05,
+                 servo_max_speed_mm_s: float | None = None,
                  smoothing_mm: float = 0.2, probe_every_steps: int = 50,
                  settle_time_s: float | None = None, settle_ke_ratio: float = 1e-5,
                  solid_fraction_guess: float = 0.69, preparation_height_factor: float = 1.2,
@@ -278,7 +284,8 @@ class DirectShear(Experiment):
             shear_displacement_mm=shear_displacement_mm, bonded=bonded, bond_stage=bond_stage,
             area_correction=area_correction, servo_gain_factor=servo_gain_factor,
             preparation_stress_kpa=preparation_stress_kpa,
-            dt_rayleigh_fraction=dt_rayleigh_fraction, smoothing_mm=smoothing_mm,
+            dt_rayleigh_fraction=dt_rayleigh_fraction, rolling_stick=rolling_stick,
+            smoothing_mm=smoothing_mm,
             probe_every_steps=probe_every_steps, settle_ke_ratio=settle_ke_ratio,
             solid_fraction_guess=solid_fraction_guess,
             preparation_height_factor=preparation_height_factor, **resolved))
@@ -508,6 +515,7 @@ class DirectShear(Experiment):
         self._ring_center0 = sim.walls["upper_ring"].center.copy()
         self._lost = 0
         apply_run_parameters(sim, pre)
+        set_rolling_stick(sim, c.rolling_stick)
         n_bonds = 0
         if c.bonded and c.bond_stage == "filled":
             n_bonds = bond_by_contact_radius(sim)
