@@ -117,9 +117,16 @@ def test_time_step_rises_until_the_rest_sets_it():
     sim, root, soil = scene()
     f = sim.inertia_scale_for(root)
     assert f == pytest.approx((dt_soil / dt1) ** 2, rel=0.01)
+    half = sim.inertia_scale_for(root, dt_fraction=0.5)
+    assert half == pytest.approx(f / 4, rel=0.01)  # half the step for a quarter
     sim.scale_inertia(f, root)
     assert sim.dt == pytest.approx(dt_soil, rel=0.002)
     assert sim.inertia_scale_for(soil) == 1.0  # the soil does not set Δt: nothing to do
+    sim, root, soil = scene()
+    sim.scale_inertia(half, root)
+    assert sim.dt == pytest.approx(0.5 * dt_soil, rel=0.002)
+    with pytest.raises(ValueError, match="dt_fraction must be in"):
+        sim.inertia_scale_for(root, dt_fraction=0.0)
 
 
 def test_factor_one_changes_nothing_and_checkpoints_keep_the_scale(tmp_path):

@@ -100,6 +100,7 @@ def test_registered_and_settings_resolved():
     ({"threads": 0}, "threads"),
     ({"root_inertia_scale": 0.5}, "root_inertia_scale"),
     ({"root_inertia_scale": "fast"}, "root_inertia_scale"),
+    ({"root_inertia_dt_fraction": 1.5}, "root_inertia_dt_fraction"),
     ({"rolling_stick": "sometimes"}, "rolling_stick"),
 ])
 def test_bad_settings(kw, word):
@@ -141,11 +142,12 @@ def test_quick_run_yields_at_a_positive_finite_force(base):
     assert np.all(np.isnan(r.curves["fit_force_n"][d < 0]))
     # the force rises with the displacement up to the yield
     assert _force_at(r, 0.5 * dy) < _force_at(r, dy)
-    # the root's inertia scaled so that the substrate sets Δt (2.53 → 19.5 µs, × 59)
+    # the root's inertia scaled until its own Δt limit is half the substrate's
+    # (root_inertia_dt_fraction 0.5: × 59 / 4, Δt 2.53 → 9.8 µs)
     inertia = r.info["inertia"]
-    assert inertia["root_inertia_scale"] == pytest.approx(59.3, rel=0.01)
+    assert inertia["root_inertia_scale"] == pytest.approx(59.3 / 4, rel=0.02)
     assert inertia["dt_s"] == pytest.approx(r.info["dt_s"])
-    assert inertia["dt_s"] > 7.0 * inertia["dt_unscaled_s"]
+    assert inertia["dt_s"] == pytest.approx(0.5 * 19.51e-6, rel=0.01)
 
 
 def test_root_inertia_scaling_changes_the_loading_by_less_than_a_percent():

@@ -482,10 +482,15 @@ class Simulation:
             return
         self._state.scale_inertia(self._slots(ids), f)
 
-    def inertia_scale_for(self, ids) -> float:
-        """The smallest :meth:`scale_inertia` factor (≥ 1) for ``ids`` at which they no
-        longer set the automatic Δt: their Rayleigh time and bond periods scaled up to
-        the limit of the other particles and bonds (1 when they do not set it now)."""
+    def inertia_scale_for(self, ids, dt_fraction: float = 1.0) -> float:
+        """The smallest :meth:`scale_inertia` factor (≥ 1) for ``ids`` at which their
+        own limit on the automatic Δt reaches ``dt_fraction`` (0, 1] of the limit of the
+        other particles and bonds: with 1 they no longer set Δt at all; with 0.5 Δt
+        rises to half of what the others allow, for a quarter of the factor (1 when
+        they are not below that now)."""
+        if not (0.0 < float(dt_fraction) <= 1.0):
+            raise ValueError(f"inertia_scale_for: dt_fraction must be in (0, 1], "
+                             f"got {dt_fraction!r}")
         slots = self._slots(ids)
         st = self._state
 
@@ -498,12 +503,13 @@ class Simulation:
             return self._clock.auto(trial, self._bonds)
 
         other = auto_dt(1e12)  # as if infinitely heavy: what the others allow
+        target = float(dt_fraction) * other
         factor = 1.0
         for _ in range(8):  # Rayleigh time and root-root bonds go as √factor; a bond to
             dt = auto_dt(factor)  # a lighter neighbour a little slower: iterate
-            if dt >= 0.999 * other:
+            if dt >= 0.999 * target:
                 break
-            factor *= (other / dt) ** 2
+            factor *= (target / dt) ** 2
         return factor
 
     def set_fixed(self, fixed, ids=None) -> None:

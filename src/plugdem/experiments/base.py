@@ -274,13 +274,23 @@ def root_inertia_field(default: float | str = 1.0):
 RootInertiaScale = Annotated[float, Field(ge=1.0)] | Literal["auto"]
 
 
-def scale_root_inertia(sim, root_ids, setting: float | str) -> dict[str, float]:
+def root_dt_fraction_field(default: float):
+    """The ``root_inertia_dt_fraction`` setting that goes with ``root_inertia_scale``."""
+    return Field(default, gt=0.0, le=1.0, json_schema_extra=DIMENSIONLESS, description=(
+        "with root_inertia_scale='auto': scale the root until its own time-step limit "
+        "is this share of the rest's (1: the substrate sets dt; 0.5: dt half of that, "
+        "for a quarter of the factor)"))
+
+
+def scale_root_inertia(sim, root_ids, setting: float | str,
+                       dt_fraction: float = 1.0) -> dict[str, float]:
     """Scale the inertia of the root spheres ``root_ids`` of ``sim`` before its first
     run (``setting``: 1 off, a factor, or ``"auto"``:
-    ``Simulation.inertia_scale_for``); returns what a result's info records: the
-    factor and Δt without and with it."""
+    ``Simulation.inertia_scale_for(root_ids, dt_fraction)``); returns what a result's
+    info records: the factor and Δt without and with it."""
     dt0 = float(sim.dt)
-    factor = (sim.inertia_scale_for(root_ids) if setting == "auto" else float(setting))
+    factor = (sim.inertia_scale_for(root_ids, dt_fraction) if setting == "auto"
+              else float(setting))
     if len(root_ids):
         sim.scale_inertia(factor, root_ids)
     return {"root_inertia_scale": float(factor), "dt_unscaled_s": dt0,

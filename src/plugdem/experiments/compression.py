@@ -66,6 +66,7 @@ from plugdem.experiments.base import (
     RootInertiaScale,
     break_curves,
     register,
+    root_dt_fraction_field,
     root_inertia_field,
     scale_root_inertia,
     set_rolling_stick,
@@ -137,6 +138,7 @@ class CompressionSettings(ExperimentSettings):
                                    "starts where the slope first reaches this × the elastic "
                                    "slope")
     root_inertia_scale: RootInertiaScale = root_inertia_field("auto")
+    root_inertia_dt_fraction: float = root_dt_fraction_field(0.5)
     rolling_stick: bool = Field(True, description=(
         "integrate the EDEM-standard rolling torque with its static branch "
         "(ContactOptions.rolling_stick): without it the substrate creeps at a rate that "
@@ -170,8 +172,10 @@ class Compression(Experiment):
         slope_fraction (0.5), linear_fraction (0.8): the yield-point method
         (:func:`plugdem.experiments.yield_point.find_yield`).
         root_inertia_scale: 1 (off), a factor ≥ 1 or ``"auto"`` (default): the root
-            spheres' inertia scaled, their weight kept, so that they no longer set Δt
-            (:func:`plugdem.experiments.base.scale_root_inertia`).
+            spheres' inertia scaled, their weight kept, until their own Δt limit is
+            ``root_inertia_dt_fraction`` (0.5) of the substrate's
+            (:func:`plugdem.experiments.base.scale_root_inertia`; the standard yield
+            moved +0.6 % at 0.5, +1.5 % at 1).
         rolling_stick: the rolling torque with its static branch (default True; without
             it the response depends on Δt).
         plug_options: extra settings of the composite (``quick_scale``, ``root_mode``,
@@ -206,8 +210,8 @@ class Compression(Experiment):
                  local_damping: float = 0.0, fit_degree: int = 6,
                  yield_method: str = "slope_fraction", slope_fraction: float = 0.5,
                  linear_fraction: float = 0.8, root_inertia_scale: float | str = "auto",
-                 rolling_stick: bool = True, plug_options: dict | None = None,
-                 threads: int | None = None, **kw):
+                 root_inertia_dt_fraction: float = 0.5, rolling_stick: bool = True,
+                 plug_options: dict | None = None, threads: int | None = None, **kw):
         super().__init__(**kw)
         default = QUICK if self.quick else STANDARD
         given = dict(platen_speed_m_s=platen_speed_m_s, max_displacement_m=max_displacement_m,
@@ -218,7 +222,8 @@ class Compression(Experiment):
             sample_every_m=sample_every_m, relax_damping=relax_damping,
             local_damping=local_damping, fit_degree=fit_degree, yield_method=yield_method,
             slope_fraction=slope_fraction, linear_fraction=linear_fraction,
-            root_inertia_scale=root_inertia_scale, rolling_stick=rolling_stick))
+            root_inertia_scale=root_inertia_scale,
+            root_inertia_dt_fraction=root_inertia_dt_fraction, rolling_stick=rolling_stick))
         self._keep_settings(cfg)
         self.plug_options = setting_plug_options("compression", plug_options)
         self._threads = setting_threads("compression", threads)
@@ -277,7 +282,7 @@ class Compression(Experiment):
         set_rolling_stick(sim, self.rolling_stick)
         p = sim.particles
         inertia = scale_root_inertia(sim, p.ids[p.materials == "root"],
-                                     self.root_inertia_scale)
+                                     self.root_inertia_scale, self.root_inertia_dt_fraction)
         mass = float(np.sum(p.masses))
         # relax on the support
         sim.local_damping = self.relax_damping

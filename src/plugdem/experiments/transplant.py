@@ -86,6 +86,7 @@ from plugdem.experiments.base import (
     Result,
     RootInertiaScale,
     register,
+    root_dt_fraction_field,
     root_inertia_field,
     scale_root_inertia,
     set_rolling_stick,
@@ -156,6 +157,7 @@ class TransplantSettings(ExperimentSettings):
     tray_layout: Literal["cell", "tray"] = "tray"
     cell_pitch_m: float = Field(0.034, gt=0.0, le=0.1)
     root_inertia_scale: RootInertiaScale = root_inertia_field("auto")
+    root_inertia_dt_fraction: float = root_dt_fraction_field(1.0)
     rolling_stick: bool = Field(True, description=(
         "integrate the EDEM-standard rolling torque with its static branch "
         "(ContactOptions.rolling_stick); without it the substrate creeps at a rate that "
@@ -508,7 +510,8 @@ class Transplant(Experiment):
         sub_mass0 = float(np.sum(p0.masses[np.isin(p0.ids, ids[is_sub])]))
         root_ids = ids[is_root]
         set_rolling_stick(sim, s.rolling_stick)
-        inertia = scale_root_inertia(sim, root_ids, s.root_inertia_scale)
+        inertia = scale_root_inertia(sim, root_ids, s.root_inertia_scale,
+                                     s.root_inertia_dt_fraction)
         # the crown: the root's highest sphere, where the stem would be
         crown_id = int(root_ids[np.argmax(spec.positions[is_root, 2])])
         sub_ids = ids[is_sub]
