@@ -151,8 +151,9 @@ def test_quick_run_yields_at_a_positive_finite_force(base):
 
 
 def test_root_inertia_scaling_changes_the_loading_by_less_than_a_percent():
-    """docs/experiments/compression.md §8: at the same Δt the root's inertia × 59 leaves
-    the force within 0.3 % up to 5 mm (a short run: 2 mm of travel)."""
+    """docs/experiments/compression.md §8: with the rolling law's static branch (the
+    standard setting) the root's inertia × 59 leaves the force within 0.3 % up to 5 mm,
+    at the same Δt and at the 7.7 × larger Δt it allows (a short run: 2 mm of travel)."""
     import plugdem.experiments.compression as C
 
     def run(scale, dt):
@@ -160,7 +161,8 @@ def test_root_inertia_scaling_changes_the_loading_by_less_than_a_percent():
         C.simulation_from = lambda pre, **kw: orig(pre, dt=dt, **kw)
         try:
             return Compression(quick=True, threads=1, root_inertia_scale=scale,
-                               max_displacement_m=2e-3, relax_time_s=0.005).run({}, seed=0)
+                               rolling_stick=True, max_displacement_m=2e-3,
+                               relax_time_s=0.005).run({}, seed=0)
         finally:
             C.simulation_from = orig
 

@@ -175,3 +175,18 @@ def test_a_curve_hardening_to_the_end_does_not_yield_in_its_toe():
     for method in ("slope_fraction", "max_curvature"):
         yp = find_yield(d, f, degree=6, method=method)
         assert not yp.found or yp.yield_force_n > 0.3 * f.max(), method
+
+
+def test_the_fit_end_swing_is_not_the_elastic_stage():
+    """The quick composite with the explicit rolling law (stored curve): linear at about
+    2.5 N/mm from 0.5 to 5 mm, a peak of 13.3 N at 5.5 mm, then a drop. Its degree-6 fit
+    starts with a slope that swings down from 9 N/mm through the first 1.1 mm (an end
+    effect); a running maximum taken from there put the yield at 2.1 N at 0.77 mm. The
+    running maximum starts where the slope stops falling: the yield is the bend before
+    the peak."""
+    z = np.load(Path(__file__).parents[1] / "data" / "compression_end_swing_curve.npz")
+    d, f = z["displacement_m"].astype(float), z["force_n"].astype(float)
+    yp = find_yield(d, f, degree=6)
+    assert yp.found
+    assert 3.5e-3 < yp.yield_displacement_m < 5.5e-3
+    assert 9.0 < yp.yield_force_n < 13.3

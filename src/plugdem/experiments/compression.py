@@ -139,11 +139,12 @@ class CompressionSettings(ExperimentSettings):
                                    "slope")
     root_inertia_scale: RootInertiaScale = root_inertia_field("auto")
     root_inertia_dt_fraction: float = root_dt_fraction_field(0.5)
-    rolling_stick: bool = Field(True, description=(
+    rolling_stick: bool = Field(description=(
         "integrate the EDEM-standard rolling torque with its static branch "
         "(ContactOptions.rolling_stick): without it the substrate creeps at a rate that "
         "grows with the time step and the response depends on dt (docs/experiments/"
-        "compression.md, 'Time step and rolling')"))
+        "compression.md section 8); the constructor's default: on for standard, off "
+        "for quick, as in repose and slide"))
 
     @model_validator(mode="after")
     def _inclination_needs_the_platform(self):
@@ -176,8 +177,9 @@ class Compression(Experiment):
             ``root_inertia_dt_fraction`` (0.5) of the substrate's
             (:func:`plugdem.experiments.base.scale_root_inertia`; the standard yield
             moved +0.6 % at 0.5, +1.5 % at 1).
-        rolling_stick: the rolling torque with its static branch (default True; without
-            it the response depends on Δt).
+        rolling_stick: the rolling torque with its static branch (None: on for standard,
+            off for quick, as in repose and slide; without it the response depends on
+            Δt and on the platen speed).
         plug_options: extra settings of the composite (``quick_scale``, ``root_mode``,
             ``root_sphere_diameter``, …; :func:`plugdem.build.composite.plug_settings`).
         threads: numba threads (None: the engine's choice); not a setting of the test
@@ -210,7 +212,7 @@ class Compression(Experiment):
                  local_damping: float = 0.0, fit_degree: int = 6,
                  yield_method: str = "slope_fraction", slope_fraction: float = 0.5,
                  linear_fraction: float = 0.8, root_inertia_scale: float | str = "auto",
-                 root_inertia_dt_fraction: float = 0.5, rolling_stick: bool = True,
+                 root_inertia_dt_fraction: float = 0.5, rolling_stick: bool | None = None,
                  plug_options: dict | None = None, threads: int | None = None, **kw):
         super().__init__(**kw)
         default = QUICK if self.quick else STANDARD
@@ -223,7 +225,8 @@ class Compression(Experiment):
             local_damping=local_damping, fit_degree=fit_degree, yield_method=yield_method,
             slope_fraction=slope_fraction, linear_fraction=linear_fraction,
             root_inertia_scale=root_inertia_scale,
-            root_inertia_dt_fraction=root_inertia_dt_fraction, rolling_stick=rolling_stick))
+            root_inertia_dt_fraction=root_inertia_dt_fraction,
+            rolling_stick=(not self.quick) if rolling_stick is None else rolling_stick))
         self._keep_settings(cfg)
         self.plug_options = setting_plug_options("compression", plug_options)
         self._threads = setting_threads("compression", threads)

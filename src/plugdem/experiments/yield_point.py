@@ -15,8 +15,9 @@ the force–displacement curve" without saying more. plugdem states the method:
    initial (toe) stage and a yield is the steepest part before the yield. A compaction
    upturn after the yield (a plateau, then the slope climbing again, even above the
    elastic one) or a re-hardening after a peak is not the elastic stage. A drop counts
-   only where the fitted force has reached 10 % of its largest (a wiggle of the fit in
-   the toe is not a yield).
+   only where the fitted force has reached 10 % of its largest, and only if the slope
+   stays below the running maximum for 10 % of the range after it (a wiggle of the fit
+   in the toe, which the slope climbs out of at once, is not a yield).
 3. **Yield** (``method``):
 
    * ``"slope_fraction"`` (default): the first :math:`\delta_y > \delta_e` at which the
@@ -52,6 +53,9 @@ BEND_MIN_RELATIVE = 1e-3
 #: share of its largest value: a wiggle of the fit in the toe of a curve that hardens to
 #: the end (``tests/data/compression_hardening_curve.npz``) is not a yield
 YIELD_MIN_FORCE_SHARE = 0.1
+#: ... and only if the slope stays below its running maximum for this share of the
+#: range after it (a dip the slope climbs out of at once is a wiggle of the fit)
+YIELD_MIN_SPAN_SHARE = 0.1
 
 
 @dataclass
@@ -145,15 +149,31 @@ def find_yield(displacement_m, force_n, *, degree: int = 6, method: str = "slope
     # maximum. A compaction upturn after a plateau (the slope rising again, above the
     # elastic one, without having fallen to 0) or a re-hardening after a peak is then not
     # taken for the elastic stage (module docstring, step 2)
-    k_in = np.where(inner, k, -np.inf)
+    # the running maximum starts where the slope stops falling: a polynomial's end swing
+    # (a slope falling at the start of the inner range) would otherwise set it (unless
+    # the slope falls for more than a quarter of the range: then from the start)
+    i0 = int(np.flatnonzero(inner)[0])
+    turning = np.flatnonzero(inner & (c >= 0))
+    start = (int(turning[0]) if turning.size and g[turning[0]] - g[i0] <= 0.25 * np.ptp(d)
+             else i0)
+    k_in = np.where(inner & (np.arange(len(g)) >= start), k, -np.inf)
     run_max = np.maximum.accumulate(k_in)
     # a drop counts once the force has reached YIELD_MIN_FORCE_SHARE of the fit's largest
     # (inner range): a wiggle of the fit in the toe of a hardening curve is not a yield
     f_fit = fit(g)
     loaded = f_fit >= YIELD_MIN_FORCE_SHARE * float(np.max(f_fit[inner], initial=0.0))
     fallen = np.flatnonzero(inner & loaded & (run_max > 0) & (k <= slope_fraction * run_max))
-    if fallen.size:
-        window = inner & (np.arange(len(g)) < fallen[0])
+    # ... and a drop whose slope climbs back above that maximum within
+    # YIELD_MIN_SPAN_SHARE of the range is a wiggle of the fit, not a yield
+    span = int(round(YIELD_MIN_SPAN_SHARE * (len(g) - 1)))
+    first_drop = None
+    for i in fallen:
+        back = np.flatnonzero(inner[i:] & (k[i:] > run_max[i]))
+        if back.size == 0 or back[0] >= span:
+            first_drop = int(i)
+            break
+    if first_drop is not None:
+        window = inner & (np.arange(len(g)) < first_drop)
     else:  # no drop within the range: the steepest slope before the fit's first maximum
         rising = inner & (k > 0)
         first = int(np.argmax(rising)) if rising.any() else 0
