@@ -551,6 +551,27 @@ class Simulation:
         """The time step (s)."""
         return self._clock.current(self._state, self._bonds)
 
+    def change_time_step(self, dt: float) -> None:
+        """Run on with the time step ``dt`` (s) from here: the simulated time continues,
+        the state is kept. Refused above the Rayleigh time of the smallest particle or
+        above the bonds' stability limit 2/ω_max (the checks of a user Δt). For a Δt
+        series on one prepared specimen (a cached one included)."""
+        dt = float(dt)
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"change_time_step: dt must be a positive time in seconds, "
+                             f"got {dt!r}")
+        st = self._state
+        tr = self._clock.rayleigh_time(st)
+        if dt > tr:
+            raise ValueError(f"change_time_step: dt={dt:.3e} s is above the Rayleigh time "
+                             f"T_R={tr:.3e} s of the smallest particle: unstable")
+        if len(self._bonds):
+            limit = self._bonds.stable_dt(st.mass, 1.0 / st.inv_inertia)[1]
+            if dt > limit:
+                raise ValueError(f"change_time_step: dt={dt:.3e} s exceeds the bonds' "
+                                 f"stability limit 2/ω_max={limit:.3e} s")
+        self._set_dt(dt)
+
     def _set_dt(self, dt: float) -> None:
         """Change the fixed Δt keeping the simulated time (:meth:`TimeStep.set`)."""
         self._clock.set(dt, self.step_count)

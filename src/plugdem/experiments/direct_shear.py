@@ -124,6 +124,10 @@ class DirectShearSettings(ExperimentSettings):
     consolidation_s: float = Field(gt=0, description="longest consolidation under σ_n (s)")
     preparation_stress_kpa: float = Field(default=50.0, gt=0)
     dt_rayleigh_fraction: float = Field(default=0.05, gt=0, le=0.4)
+    shear_dt_rayleigh_fraction: float | None = Field(None, gt=0, le=0.4, description=(
+        "time step / Rayleigh time while consolidating and shearing; None: the "
+        "specimen's (dt_rayleigh_fraction). Not part of the specimen: a dt series on "
+        "one prepared specimen"))
     rolling_stick: bool = Field(False, description=(
         "integrate the EDEM-standard rolling torque with its static branch while "
         "consolidating and shearing (ContactOptions.rolling_stick); not part of the "
@@ -263,6 +267,7 @@ class DirectShear(Experiment):
                  bonded: bool = True, bond_stage: str = "consolidated",
                  area_correction: bool = False, consolidation_s: float | None = None,
                  preparation_stress_kpa: float = 50.0, dt_rayleigh_fraction: float = 0.05,
+                 shear_dt_rayleigh_fraction: float | None = None,
                  rolling_stick: bool = False, servo_gain_factor: float = 0.05,
                  servo_max_speed_mm_s: float | None = None,
                  smoothing_mm: float = 0.2, probe_every_steps: int = 50,
@@ -284,7 +289,8 @@ class DirectShear(Experiment):
             shear_displacement_mm=shear_displacement_mm, bonded=bonded, bond_stage=bond_stage,
             area_correction=area_correction, servo_gain_factor=servo_gain_factor,
             preparation_stress_kpa=preparation_stress_kpa,
-            dt_rayleigh_fraction=dt_rayleigh_fraction, rolling_stick=rolling_stick,
+            dt_rayleigh_fraction=dt_rayleigh_fraction,
+            shear_dt_rayleigh_fraction=shear_dt_rayleigh_fraction, rolling_stick=rolling_stick,
             smoothing_mm=smoothing_mm,
             probe_every_steps=probe_every_steps, settle_ke_ratio=settle_ke_ratio,
             solid_fraction_guess=solid_fraction_guess,
@@ -516,6 +522,9 @@ class DirectShear(Experiment):
         self._lost = 0
         apply_run_parameters(sim, pre)
         set_rolling_stick(sim, c.rolling_stick)
+        if c.shear_dt_rayleigh_fraction is not None:
+            sim.change_time_step(c.shear_dt_rayleigh_fraction
+                                 * build_info["rayleigh_time_s"])
         n_bonds = 0
         if c.bonded and c.bond_stage == "filled":
             n_bonds = bond_by_contact_radius(sim)
