@@ -267,8 +267,9 @@ def root_inertia_field(default: float | str = 1.0):
     1 (off), a factor ≥ 1, or ``"auto"`` (:func:`scale_root_inertia`)."""
     return Field(default, json_schema_extra=DIMENSIONLESS, description=(
         "inertia scaling of the root spheres, weight kept (Simulation.scale_inertia): 1 "
-        "off, a factor >= 1, or 'auto': the factor at which the root no longer sets the "
-        "time step (docs/calibration-study.md, 'Where the time goes')"))
+        "off, a factor >= 1, or 'auto': the factor at which the root's own time-step "
+        "limit is root_inertia_dt_fraction of the substrate's (docs/experiments/"
+        "compression.md section 8)"))
 
 
 RootInertiaScale = Annotated[float, Field(ge=1.0)] | Literal["auto"]
