@@ -48,3 +48,29 @@ def test_the_standard_pile_and_slide_integrate_rolling_with_the_stick_branch():
     assert not sim._rolling_limit_mode() & LIMIT_STICK
     set_rolling_stick(sim, True)
     assert sim.options.rolling_stick and sim._rolling_limit_mode() & LIMIT_STICK
+
+
+def test_root_inertia_scale_accepts_auto_and_factors_from_one():
+    """Property: every finite factor ≥ 1 and 'auto' are accepted as given; anything below
+    1, not finite, or another word is refused, naming the setting and what it allows."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from plugdem.experiments.compression import Compression
+
+    @settings(max_examples=60, deadline=None)
+    @given(st.one_of(st.floats(min_value=1.0, max_value=1e6), st.just("auto")))
+    def accepted(value):
+        assert Compression(quick=True, root_inertia_scale=value).root_inertia_scale == value
+
+    @settings(max_examples=60, deadline=None)
+    @given(st.one_of(st.floats(max_value=0.999999, allow_nan=False),
+                     st.sampled_from([float("nan"), float("inf"), -float("inf")]),
+                     st.text(min_size=1, max_size=8).filter(lambda s: s != "auto")))
+    def refused(value):
+        with pytest.raises(ValueError,
+                           match=r"root_inertia_scale must be ≥ 1 or one of \['auto'\]"):
+            Compression(quick=True, root_inertia_scale=value)
+
+    accepted()
+    refused()
