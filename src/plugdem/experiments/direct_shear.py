@@ -128,10 +128,11 @@ class DirectShearSettings(ExperimentSettings):
         "time step / Rayleigh time while consolidating and shearing; None: the "
         "specimen's (dt_rayleigh_fraction). Not part of the specimen: a dt series on "
         "one prepared specimen"))
-    rolling_stick: bool = Field(False, description=(
+    rolling_stick: bool = Field(description=(
         "integrate the EDEM-standard rolling torque with its static branch while "
         "consolidating and shearing (ContactOptions.rolling_stick); not part of the "
-        "specimen's preparation (docs/experiments/compression.md section 8)"))
+        "specimen's preparation. The constructor's default: on for standard, off for "
+        "quick, as in the other tests (docs/experiments/direct_shear.md section 6)"))
     servo_gain_factor: float = Field(default=0.05, gt=0, le=0.5)
     servo_max_speed_mm_s: float = Field(gt=0)
     smoothing_mm: float = Field(default=0.2, ge=0)
@@ -268,7 +269,7 @@ class DirectShear(Experiment):
                  area_correction: bool = False, consolidation_s: float | None = None,
                  preparation_stress_kpa: float = 50.0, dt_rayleigh_fraction: float = 0.05,
                  shear_dt_rayleigh_fraction: float | None = None,
-                 rolling_stick: bool = False, servo_gain_factor: float = 0.05,
+                 rolling_stick: bool | None = None, servo_gain_factor: float = 0.05,
                  servo_max_speed_mm_s: float | None = None,
                  smoothing_mm: float = 0.2, probe_every_steps: int = 50,
                  settle_time_s: float | None = None, settle_ke_ratio: float = 1e-5,
@@ -290,7 +291,8 @@ class DirectShear(Experiment):
             area_correction=area_correction, servo_gain_factor=servo_gain_factor,
             preparation_stress_kpa=preparation_stress_kpa,
             dt_rayleigh_fraction=dt_rayleigh_fraction,
-            shear_dt_rayleigh_fraction=shear_dt_rayleigh_fraction, rolling_stick=rolling_stick,
+            shear_dt_rayleigh_fraction=shear_dt_rayleigh_fraction,
+            rolling_stick=(not self.quick) if rolling_stick is None else rolling_stick,
             smoothing_mm=smoothing_mm,
             probe_every_steps=probe_every_steps, settle_ke_ratio=settle_ke_ratio,
             solid_fraction_guess=solid_fraction_guess,
