@@ -58,7 +58,7 @@ def _parse_sets(sets: list[str], preset: dict | None = None
 
 def run(
     test: str = typer.Argument(..., help="repose | slide | direct_shear | compression | "
-                               "root_shear | drop | standin"),
+                               "root_shear | drop | transplant | standin"),
     preset: str = typer.Option("broccoli", help="preset name or .toml file"),
     set_: list[str] = typer.Option([], "--set", help="parameter (dotted, e.g. "
                                    "interactions.substrate-steel.static_friction=0.9) or "
