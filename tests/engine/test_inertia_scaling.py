@@ -127,6 +127,8 @@ def test_time_step_rises_until_the_rest_sets_it():
     assert sim.dt == pytest.approx(0.5 * dt_soil, rel=0.002)
     with pytest.raises(ValueError, match="dt_fraction must be in"):
         sim.inertia_scale_for(root, dt_fraction=0.0)
+    with pytest.raises(ValueError, match="give a subset"):
+        sim.inertia_scale_for(np.concatenate([root, soil]))
 
 
 def test_factor_one_changes_nothing_and_checkpoints_keep_the_scale(tmp_path):

@@ -493,6 +493,9 @@ class Simulation:
                              f"got {dt_fraction!r}")
         slots = self._slots(ids)
         st = self._state
+        if len(np.unique(slots)) == len(st):
+            raise ValueError("inertia_scale_for: ids are every particle; the factor is "
+                             "found against the others' limit, so give a subset")
 
         def auto_dt(factor: float) -> float:  # Δt with ``slots`` scaled, on copies
             trial = copy.copy(st)
