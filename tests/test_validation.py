@@ -363,3 +363,10 @@ def test_simulation_interaction_naming_an_unknown_material_suggests_one():
     with pytest.raises(ValueError, match="did you mean 'substrate'"):
         normalise_interactions(mats, {("substrate", "substrat"):
                                       Interaction(restitution=0.5, static_friction=0.5)})
+
+
+def test_a_swapped_letter_gets_its_did_you_mean():
+    """The case hypothesis found on 24 Dec 2026: two neighbours swapped across the pair's
+    dash ('roo-troot'), which difflib's ratio scores 0.44 against 'root-root'."""
+    with pytest.raises(ParameterError, match=r"did you mean 'root-root'"):
+        resolve_param(PRESET, "interactions.roo-troot.restitution")

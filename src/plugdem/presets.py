@@ -83,9 +83,28 @@ class ParameterError(ValueError):
         super().__init__(f"parameter {path!r}: {reason}")
 
 
+def _edits(a: str, b: str) -> int:
+    """Optimal-string-alignment distance: insertions, deletions, substitutions and
+    swaps of two neighbours, one edit each (difflib's ratio misses swaps: 'roo-troot'
+    scores 0.44 against 'root-root')."""
+    d = [[i + j if i * j == 0 else 0 for j in range(len(b) + 1)] for i in range(len(a) + 1)]
+    for i in range(1, len(a) + 1):
+        for j in range(1, len(b) + 1):
+            d[i][j] = min(d[i - 1][j] + 1, d[i][j - 1] + 1,
+                          d[i - 1][j - 1] + (a[i - 1] != b[j - 1]))
+            if i > 1 and j > 1 and a[i - 1] == b[j - 2] and a[i - 2] == b[j - 1]:
+                d[i][j] = min(d[i][j], d[i - 2][j - 2] + 1)
+    return d[len(a)][len(b)]
+
+
 def _did_you_mean(word: str, options, extra: str = "") -> str:
-    """``"; did you mean 'x'?"`` for the closest option, or ``""``."""
-    match = difflib.get_close_matches(word, [str(o) for o in options], n=1, cutoff=0.55)
+    """``"; did you mean 'x'?"`` for the closest option, or ``""``: difflib's closest,
+    else an option one or two edits away (a letter missing, extra, wrong or swapped)."""
+    options = [str(o) for o in options]
+    match = difflib.get_close_matches(word, options, n=1, cutoff=0.55)
+    if not match:
+        near = sorted((_edits(word, o), o) for o in options)
+        match = [near[0][1]] if near and near[0][0] <= 2 else []
     if not match:
         return ""
     return f"; did you mean {match[0]!r}{extra}?"
