@@ -17,7 +17,8 @@ the force–displacement curve" without saying more. plugdem states the method:
    elastic one) or a re-hardening after a peak is not the elastic stage. A drop counts
    only where the fitted force has reached 10 % of its largest, and only if the slope
    stays below the running maximum for 10 % of the range after it (a wiggle of the fit
-   in the toe, which the slope climbs out of at once, is not a yield).
+   in the toe, which the slope climbs out of at once, is not a yield); the running
+   maximum starts where the fit's slope stops falling (not in an end swing of the fit).
 3. **Yield** (``method``):
 
    * ``"slope_fraction"`` (default): the first :math:`\delta_y > \delta_e` at which the
@@ -144,14 +145,14 @@ def find_yield(displacement_m, force_n, *, degree: int = 6, method: str = "slope
     k = fit.deriv(1)(g)
     c = fit.deriv(2)(g)
     inner = (g >= d[0] + 0.05 * np.ptp(d)) & (g <= d[-1] - 0.05 * np.ptp(d))
-    # the elastic stage is the steepest part *before the first yield*: the running
+    # The elastic stage is the steepest part *before the first yield*: the running
     # maximum of the slope, up to where the slope first falls to slope_fraction × that
     # maximum. A compaction upturn after a plateau (the slope rising again, above the
     # elastic one, without having fallen to 0) or a re-hardening after a peak is then not
-    # taken for the elastic stage (module docstring, step 2)
-    # the running maximum starts where the slope stops falling: a polynomial's end swing
-    # (a slope falling at the start of the inner range) would otherwise set it (unless
-    # the slope falls for more than a quarter of the range: then from the start)
+    # taken for the elastic stage (module docstring, step 2). The running maximum starts
+    # where the slope stops falling: a polynomial's end swing (a slope falling at the
+    # start of the inner range) would otherwise set it (unless the slope falls for more
+    # than a quarter of the range: then from the start)
     i0 = int(np.flatnonzero(inner)[0])
     turning = np.flatnonzero(inner & (c >= 0))
     start = (int(turning[0]) if turning.size and g[turning[0]] - g[i0] <= 0.25 * np.ptp(d)
@@ -173,7 +174,8 @@ def find_yield(displacement_m, force_n, *, degree: int = 6, method: str = "slope
             first_drop = int(i)
             break
     if first_drop is not None:
-        window = inner & (np.arange(len(g)) < first_drop)
+        idx = np.arange(len(g))
+        window = inner & (idx >= start) & (idx < first_drop)
     else:  # no drop within the range: the steepest slope before the fit's first maximum
         rising = inner & (k > 0)
         first = int(np.argmax(rising)) if rising.any() else 0
