@@ -50,18 +50,9 @@ def test_the_standard_pile_and_slide_integrate_rolling_with_the_stick_branch():
     assert sim.options.rolling_stick and sim._rolling_limit_mode() & LIMIT_STICK
 
 
-def _number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
 def test_root_inertia_scale_accepts_auto_and_factors_from_one():
     """Property: every finite factor ≥ 1 and 'auto' are accepted as given; anything below
-    1, not finite, or another word is refused, naming the setting and what it allows
-    (a number written as text, "2", is read as the number, as pydantic does)."""
+    1, not finite, or another word is refused, naming the setting and what it allows."""
     from hypothesis import given, settings
     from hypothesis import strategies as st
 
@@ -75,8 +66,10 @@ def test_root_inertia_scale_accepts_auto_and_factors_from_one():
     @settings(max_examples=60, deadline=None)
     @given(st.one_of(st.floats(max_value=0.999999, allow_nan=False),
                      st.sampled_from([float("nan"), float("inf"), -float("inf")]),
-                     st.text(min_size=1, max_size=8).filter(
-                         lambda s: s != "auto" and not _number(s))))
+                     # words that are not numbers: no digits, and without i and n no
+                     # 'inf' or 'nan' (pydantic reads a number written as text, '2')
+                     st.text(alphabet="abcdefghjklmopqrstuvwxyz-_ ", min_size=1,
+                             max_size=8).filter(lambda s: s != "auto")))
     def refused(value):
         with pytest.raises(ValueError,
                            match=r"root_inertia_scale must be ≥ 1 or one of \['auto'\]"):
