@@ -74,6 +74,8 @@ def test_registered_and_settings_resolved():
     ({"max_angle_deg": 95}, "max_angle_deg"),
     ({"velocity_threshold_mm_s": 0}, "velocity_threshold_mm_s"),
     ({"particle_scale": 0.5}, "particle_scale"),
+    ({"start_angle_deg": 30, "max_angle_deg": 30}, "start_angle_deg"),
+    ({"start_angle_deg": -1}, "start_angle_deg"),
     ({"vtk": True}, "out_dir"),
     ({"threads": 0}, "threads"),
 ])
@@ -128,3 +130,20 @@ def test_unbonded_bed_runs():
     r = Slide(quick=True, threads=1, bonded=False, max_angle_deg=25).run({MU: 0.3}, seed=0)
     assert r.info["bonds"] == 0
     assert r.info["slid"] and 0 < r["sliding_angle_deg"] < 25
+
+
+def test_start_angle_changes_the_onset_by_the_hold_only(bonded_03):
+    """A fast turn to 10° (30 °/s, the quick tilt rate itself) and 0.1 s held there,
+    then the tilt: the onset is the full ramp's within 0.1° (the hold's creep; the
+    standard bed's figure is in docs/experiments/slide.md §8c); the curves start at 0°."""
+    r = Slide(quick=True, threads=1, start_angle_deg=10.0).run({MU: 0.3}, seed=0)
+    assert r.info["status"] == "confirmed"
+    assert r.info["start_angle_deg"] == pytest.approx(10.0, abs=0.05)
+    assert r["sliding_angle_deg"] == pytest.approx(bonded_03["sliding_angle_deg"], abs=0.1)
+    assert r.curves["angle_deg"][0] == 0.0 and r.info["onset_index"] > 0
+
+
+def test_a_bed_that_slides_before_the_start_angle_gives_nan():
+    r = Slide(quick=True, threads=1, start_angle_deg=25.0).run({MU: 0.3}, seed=0)
+    assert r.info["status"] == "slid_before_start_angle" and not r.info["slid"]
+    assert math.isnan(r["sliding_angle_deg"]) and "lower start_angle_deg" in r.info["warning"]

@@ -58,7 +58,7 @@ import warnings
 from typing import Any
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 from scipy.spatial import cKDTree
 
 from plugdem.build.box import add_box_planes
@@ -122,6 +122,12 @@ class SlideSettings(ExperimentSettings):
                                   description="multiplier of the preset's particle diameters")
     tilt_rate_deg_s: float = Field(gt=0, le=90)
     max_angle_deg: float = Field(default=75.0, gt=0, le=89)
+    start_angle_deg: float = Field(default=0.0, ge=0, lt=89, description=(
+        "turn the plate to this angle at start_tilt_rate_deg_s and hold it for "
+        "start_hold_s before tilting at tilt_rate_deg_s (0: tilt at tilt_rate_deg_s from "
+        "the horizontal, as the study does); the bed must not slide below it"))
+    start_tilt_rate_deg_s: float = Field(default=30.0, gt=0, le=90)
+    start_hold_s: float = Field(default=0.1, ge=0)
     bonded: bool = True
     rolling_stick: bool = Field(description="integrate the EDEM-standard rolling torque "
                                 "with its static branch (ContactOptions.rolling_stick); "
@@ -140,6 +146,13 @@ class SlideSettings(ExperimentSettings):
                                         json_schema_extra=DIMENSIONLESS,
                                         description="settled solid fraction used to size "
                                                     "the fill")
+
+    @model_validator(mode="after")
+    def _start_below_max(self):
+        if self.start_angle_deg >= self.max_angle_deg:
+            raise ValueError(f"start_angle_deg must be below max_angle_deg "
+                             f"({self.max_angle_deg:g}°), got {self.start_angle_deg:g}°")
+        return self
 
 
 def run_preset(preset: str | dict, params: dict[str, float]) -> tuple[dict, dict]:
@@ -255,7 +268,9 @@ class Slide(Experiment):
     def __init__(self, *, bed_length_mm: float | None = None, bed_width_mm: float | None = None,
                  bed_height_mm: float | None = None, particle_scale: float | None = None,
                  tilt_rate_deg_s: float | None = None, max_angle_deg: float = 75.0,
-                 bonded: bool = True, displacement_threshold_d: float = 1.0,
+                 start_angle_deg: float = 0.0, start_tilt_rate_deg_s: float = 30.0,
+                 start_hold_s: float = 0.1, bonded: bool = True,
+                 displacement_threshold_d: float = 1.0,
                  velocity_threshold_mm_s: float = 1.0, sustain_s: float | None = None,
                  downslope_margin_mm: float = 20.0, relax_s: float | None = None,
                  sample_every_s: float = 0.002, settle_time_s: float | None = None,
@@ -270,7 +285,9 @@ class Slide(Experiment):
         defaults = QUICK if self.quick else STANDARD
         resolved = {k: (defaults[k] if v is None else v) for k, v in given.items()}
         self._keep_settings(self.validate_settings(dict(
-            max_angle_deg=max_angle_deg, bonded=bonded,
+            max_angle_deg=max_angle_deg, start_angle_deg=start_angle_deg,
+            start_tilt_rate_deg_s=start_tilt_rate_deg_s, start_hold_s=start_hold_s,
+            bonded=bonded,
             rolling_stick=(not self.quick) if rolling_stick is None else rolling_stick,
             displacement_threshold_d=displacement_threshold_d,
             velocity_threshold_mm_s=velocity_threshold_mm_s,
@@ -374,7 +391,6 @@ class Slide(Experiment):
         t_tilt0 = sim.time
         s0 = self._downslope(sim, ids0, plate, hinge)[0]
         rate = c.tilt_rate_deg_s
-        sim.set_motion("plate", Rotate([0.0, -1.0, 0.0], hinge, rate_deg_s=rate, every=1000))
         rec: dict[str, list] = {k: [] for k in ("time_s", "angle_deg", "displacement_m",
                                                 "velocity_m_s", "particles_on_plate")}
         u_th = c.displacement_threshold_d * d_mean
@@ -389,26 +405,47 @@ class Slide(Experiment):
             rec["velocity_m_s"].append(v)
             rec["particles_on_plate"].append(n)
 
+        first = 0  # the criterion reads the samples of the tilt at tilt_rate_deg_s
+
+        def onset() -> dict[str, Any]:
+            found = find_sliding_onset(*(rec[k][first:] for k in (
+                "time_s", "angle_deg", "displacement_m", "velocity_m_s")),
+                displacement_threshold_m=u_th, velocity_threshold_m_s=v_th,
+                sustain_s=c.sustain_s)
+            for k in ("onset_index", "detect_index"):
+                found[k] += first if found[k] >= 0 else 0
+            return found
+
         def done(s: Simulation) -> bool:
-            if not rec["time_s"] or rec["particles_on_plate"][-1] == 0:
-                return bool(rec["time_s"])
-            found = find_sliding_onset(rec["time_s"], rec["angle_deg"], rec["displacement_m"],
-                                       rec["velocity_m_s"], displacement_threshold_m=u_th,
-                                       velocity_threshold_m_s=v_th, sustain_s=c.sustain_s)
-            state["status"] = found["status"]
-            return found["status"] == "confirmed"
+            if len(rec["time_s"]) <= first or rec["particles_on_plate"][-1] == 0:
+                return len(rec["time_s"]) > first
+            state["status"] = onset()["status"]
+            return state["status"] == "confirmed"
 
         every = max(1, int(round(c.sample_every_s / sim.dt)))
         sample(sim)
         t_run0 = time.perf_counter()
-        sim.run(duration=c.max_angle_deg / rate, callback=sample, every=every, until=done,
-                check_every=every, vtk=vtk, progress=self.progress)
+        slid_early = False
+        if c.start_angle_deg > 0:  # a fast turn to the start angle and a hold there
+            fast = c.start_tilt_rate_deg_s
+            sim.set_motion("plate", Rotate([0.0, -1.0, 0.0], hinge, rate_deg_s=fast,
+                                           start=sim.time,
+                                           angle=math.radians(c.start_angle_deg),
+                                           every=100))
+            sim.run(duration=c.start_angle_deg / fast + c.start_hold_s, callback=sample,
+                    every=every, vtk=vtk, progress=self.progress)
+            slid_early = rec["displacement_m"][-1] > u_th or rec["particles_on_plate"][-1] == 0
+            first = len(rec["time_s"]) - 1
+        sim.set_motion("plate", Rotate([0.0, -1.0, 0.0], hinge, rate_deg_s=rate, every=1000))
+        if not slid_early:
+            sim.run(duration=(c.max_angle_deg - math.degrees(plate.rotation_angle)) / rate,
+                    callback=sample, every=every, until=done, check_every=every, vtk=vtk,
+                    progress=self.progress)
         tilt_wall_s = time.perf_counter() - t_run0
         curves = {k: np.asarray(v, float) for k, v in rec.items()}
-        found = find_sliding_onset(curves["time_s"], curves["angle_deg"],
-                                   curves["displacement_m"], curves["velocity_m_s"],
-                                   displacement_threshold_m=u_th, velocity_threshold_m_s=v_th,
-                                   sustain_s=c.sustain_s)
+        found = onset()
+        if slid_early:
+            found["status"] = "slid_before_start_angle"
         angle = found["onset_angle_deg"] if found["status"] == "confirmed" else math.nan
         mu = float(interactions_from(pre)[(SUBSTRATE, STEEL)].static_friction) \
             if (SUBSTRATE, STEEL) in interactions_from(pre) else math.nan
@@ -428,7 +465,14 @@ class Slide(Experiment):
                           f"v staying above it for {c.sustain_s:g} s; angle at the start of "
                           "that run of v > threshold"),
         }
-        if found["status"] != "confirmed":
+        if c.start_angle_deg > 0:
+            info["start_angle_deg"] = float(curves["angle_deg"][first])
+        if slid_early:
+            info["warning"] = (f"the bed moved {curves['displacement_m'][-1] * 1e3:.3g} mm "
+                               f"(more than {u_th * 1e3:.3g} mm) during the turn to "
+                               f"start_angle_deg={c.start_angle_deg:g}°: sliding_angle_deg is "
+                               "NaN; lower start_angle_deg")
+        elif found["status"] != "confirmed":
             info["warning"] = (f"no continuous sliding up to {curves['angle_deg'][-1]:.1f}° "
                                f"(max_angle_deg={c.max_angle_deg:g}): sliding_angle_deg is NaN")
         result = Result(self.name, {"sliding_angle_deg": Response(
