@@ -140,3 +140,23 @@ def test_same_inputs_same_result():
     assert a.curves.keys() == b.curves.keys()
     for k, arr in a.curves.items():
         np.testing.assert_array_equal(b.curves[k], arr)
+
+
+def test_consolidated_specimen_is_cached_and_shared_by_bond_changes():
+    """The consolidated state is cached per σ_n: a run that changes only the bonds made
+    after consolidation reuses it, and the shear from the cache is the shear from a
+    fresh consolidation bit for bit (use_cache=False goes through the same round trip)."""
+    def run(strength, use_cache=True):
+        return DirectShear(quick=True, threads=1, normal_stresses_kpa=[50, 70],
+                           shear_displacement_mm=0.5, use_cache=use_cache).run(
+            {"bonds.substrate-substrate.critical_shear_stress": strength}, seed=0)
+
+    strong = run(15e3)  # from here on the two consolidated states are cached
+    a = run(2e3)
+    assert all(i["consolidated_from_cache"] for i in a.info["per_normal_stress"].values())
+    fresh = run(2e3, use_cache=False)
+    assert not fresh.info["per_normal_stress"]["70"]["consolidated_from_cache"]
+    assert a.values() == fresh.values()
+    for k, arr in a.curves.items():
+        np.testing.assert_array_equal(fresh.curves[k], arr)
+    assert a["peak_shear_stress_kpa_70"] < strong["peak_shear_stress_kpa_70"]

@@ -93,7 +93,12 @@ from plugdem.experiments.slide import (
 )
 from plugdem.materials import effective_youngs_modulus
 from plugdem.paper import STUDY_NORMAL_STRESSES_KPA
-from plugdem.presets import contact_radius_scale, interactions_from, simulation_from
+from plugdem.presets import (
+    bond_specs_from,
+    contact_radius_scale,
+    interactions_from,
+    simulation_from,
+)
 
 SUBSTRATE, STEEL = "substrate", "steel"
 
@@ -512,8 +517,31 @@ class DirectShear(Experiment):
         return track
 
     # ---------------------------------------------------------------- one normal stress
-    def _shear_one(self, base, pre, seed, sigma_kpa) -> dict[str, Any]:
-        c, g = self._cfg, self._geometry()
+    def consolidation_settings(self, base: dict, pre: dict, sigma_kpa: float) -> dict:
+        """What the specimen consolidated under σ_n depends on (its cache key): the
+        specimen, the run's substrate–substrate and substrate–steel interactions (and the
+        bond spec when the specimen is bonded before loading), the rolling law, the time
+        step, σ_n and the hold's criterion. A block that varies only the bonds made at the
+        consolidated state (``bond_stage="consolidated"``) consolidates once per σ_n."""
+        c = self._cfg
+        mats = {SUBSTRATE, STEEL}
+        inter = {"-".join(k): v.model_dump() for k, v in interactions_from(pre).items()
+                 if set(k) <= mats}
+        bonds = None
+        if c.bonded and c.bond_stage == "filled":
+            bonds = {"-".join(k): v.model_dump() for k, v in bond_specs_from(pre).items()
+                     if set(k) <= mats}
+        return {"version": 1, "specimen": self.specimen_settings(base, pre),
+                "interactions": inter, "bonds_before_loading": bonds,
+                "rolling_stick": c.rolling_stick,
+                "shear_dt_rayleigh_fraction": c.shear_dt_rayleigh_fraction,
+                "normal_stress_kpa": sigma_kpa, "consolidation_s": c.consolidation_s,
+                "shear_speed_mm_s": c.shear_speed_mm_s,  # the hold's stillness criterion
+                "probe_every_steps": c.probe_every_steps}
+
+    def _consolidate(self, base, pre, seed, sigma_kpa, vtk) -> tuple[Simulation, dict]:
+        """The specimen (cached), the run's parameters, σ_n held on the loading plate."""
+        c = self._cfg
         t0 = time.perf_counter()
         sim, build_info, hit = cached("direct-shear", self.specimen_settings(base, pre), seed,
                                       lambda: self._build(base, pre, seed),
@@ -530,21 +558,41 @@ class DirectShear(Experiment):
         n_bonds = 0
         if c.bonded and c.bond_stage == "filled":
             n_bonds = bond_by_contact_radius(sim)
-        p = sim.particles
-        sub = p.materials == SUBSTRATE
-        n_particles = int(sub.sum())
-        d_mean = float(np.mean(2 * p.radii[sub]))
-        mass = float(np.sum(p.masses[sub]))
-        sigma = sigma_kpa * 1e3
+        t_cons = time.perf_counter()
+        consolidation = self._hold(sim, sigma_kpa * 1e3, max_s=c.consolidation_s, vtk=vtk)
+        consolidation["wall_s"] = time.perf_counter() - t_cons
+        return sim, {"build": build_info, "specimen_from_cache": hit,
+                     "specimen_build_wall_s": build_s, "consolidation": consolidation,
+                     "bonds_before_loading": n_bonds, "particles_lost": self._lost}
+
+    def _shear_one(self, base, pre, seed, sigma_kpa) -> dict[str, Any]:
+        c, g = self._cfg, self._geometry()
         vtk = None
         if self.vtk:
             from plugdem.io.vtk import VTKSeries
 
             vtk = VTKSeries(os.path.join(self.out_dir, f"vtk_direct_shear_{_key(sigma_kpa)}"),
                             "direct_shear")
-        t_cons = time.perf_counter()
-        consolidation = self._hold(sim, sigma, max_s=c.consolidation_s, vtk=vtk)
-        consolidation["wall_s"] = time.perf_counter() - t_cons
+        # the consolidated specimen is cached too (not with a VTK series: its frames
+        # would be missing on a hit); hit or miss, the shear starts from the same bits
+        sim, cons, cons_hit = cached(
+            "direct-shear-consolidated", self.consolidation_settings(base, pre, sigma_kpa),
+            seed, lambda: self._consolidate(base, pre, seed, sigma_kpa, vtk),
+            use_cache=self._use_cache and vtk is None)
+        sim.threads = self._threads
+        self._ring_center0 = sim.walls["upper_ring"].center.copy()
+        self._lost = int(cons["particles_lost"])
+        apply_run_parameters(sim, pre)
+        set_rolling_stick(sim, c.rolling_stick)
+        build_info, hit = cons["build"], cons["specimen_from_cache"]
+        build_s, consolidation = cons["specimen_build_wall_s"], cons["consolidation"]
+        n_bonds = int(cons["bonds_before_loading"])
+        p = sim.particles
+        sub = p.materials == SUBSTRATE
+        n_particles = int(sub.sum())
+        d_mean = float(np.mean(2 * p.radii[sub]))
+        mass = float(np.sum(p.masses[sub]))
+        sigma = sigma_kpa * 1e3
         plate = sim.walls["plate"]
         h_cons = float(plate.center[2])
         if c.bonded and c.bond_stage == "consolidated":
@@ -628,7 +676,8 @@ class DirectShear(Experiment):
                 "servo": self._servo_gain(sim, sigma, 25), "inertial_number": inertial,
                 "kinetic_energy_max_rel": ke_max, "particles_lost": self._lost,
                 "specimen_from_cache": hit, "specimen_build_wall_s": build_s,
-                "shear_wall_s": shear_wall_s, "build": build_info,
+                "consolidated_from_cache": cons_hit, "shear_wall_s": shear_wall_s,
+                "build": build_info,
                 "smoothing_window_samples": window,
             },
         }
