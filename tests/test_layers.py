@@ -118,7 +118,7 @@ def test_every_stage_type_has_a_report_section():
     from plugdem.calibration.stages import STAGE_TYPES
     from plugdem.report.sections import SECTIONS
 
-    assert list(STAGE_TYPES) == ["screening", "ascent", "rsm", "optimise", "verify",
+    assert list(STAGE_TYPES) == ["screening", "ascent", "secant", "rsm", "optimise", "verify",
                                  "joint", "check", "bayes"]
     assert set(SECTIONS) == set(STAGE_TYPES)
     for name, entry in STAGE_TYPES.items():

@@ -465,3 +465,37 @@ def overlay(models: Mapping[str, Any], goals: Mapping[str, tuple[float, float | 
         ax.set_title(f"Overlay of the targets (dashed: ± 1 spread; desirability limits ± "
                      f"{limits_spreads:g} spreads)", fontsize=9)
     return fig
+
+
+# ---- root finding ---------------------------------------------------------------------
+def secant_history(history: Sequence[Mapping[str, Any]], responses: Sequence[str], *,
+                   tolerance_percent: float, best: int | None):
+    """|relative error| of each response per run of a secant stage (log scale), the
+    tolerance as a band."""
+    runs = np.array([h["run"] for h in history], dtype=float)
+    with S.styled():
+        fig = S.figure(6.4, 3.8)
+        ax = fig.add_subplot()
+        ax.axhspan(1e-6, tolerance_percent, color=S.TARGET, alpha=0.12, lw=0,
+                   label=f"tolerance ({tolerance_percent:g} %)")
+        markers = {"start": "s", "probe": "^", "newton": "o", "halved": "v"}
+        for i, name in enumerate(responses):
+            err = np.array([abs(h["error_percent"][i]) if h.get("error_percent") else np.nan
+                            for h in history])
+            ok = np.isfinite(err)
+            line, = ax.plot(runs[ok], np.maximum(err[ok], 1e-5), "-", lw=1.2,
+                            label=f"|error| of {name}")
+            for h, e in zip(history, err, strict=True):
+                if np.isfinite(e):
+                    ax.plot([h["run"]], [max(e, 1e-5)], markers.get(h["kind"], "o"),
+                            color=line.get_color(), ms=6)
+        if best is not None:
+            ax.axvline(best, color=S.OPTIMUM, ls=":", lw=1.2, label=f"best run ({best})")
+        ax.set_yscale("log")
+        ax.set_ylim(bottom=max(1e-5, 0.1 * min(tolerance_percent, 1.0)))
+        ax.set_xlabel("run (square: start, triangle: probe, circle: Newton step)")
+        ax.set_ylabel("|relative error| (%)")
+        ax.set_xticks(runs)
+        ax.legend(loc="best")
+        ax.set_title("Root finding (Broyden / secant)")
+    return fig

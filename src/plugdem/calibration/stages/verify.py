@@ -26,7 +26,7 @@ from plugdem.calibration.stages.common import (
 
 
 class VerifyStage(StageSpec):
-    sources: ClassVar[tuple[str, ...]] = ("optimise", "ascent")
+    sources: ClassVar[tuple[str, ...]] = ("optimise", "ascent", "secant")
 
     type: Literal["verify"]
     from_: str | None = Field(None, alias="from")
@@ -40,7 +40,7 @@ def run(stage: VerifyStage, ctx: StageContext, hold: dict[str, float] | None = N
         point: dict[str, float] | None = None) -> StageOutput:
     """Replicate runs at the point of the stage that feeds it."""
     where = f"{ctx.block.label}/{stage.label}"
-    src = source_output(ctx, stage, ("optimise", "ascent"))
+    src = source_output(ctx, stage, ("optimise", "ascent", "secant"))
     if src is None or src.point is None:
         raise StageError(f"{where}: no optimum or path point to verify")
     hold = src.region.hold if src.region else {}
