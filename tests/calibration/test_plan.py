@@ -98,7 +98,7 @@ def test_unknown_keys_and_values_name_what_is_allowed(plan_dict):
     msg = problems(plan_dict)
     assert "stages[0] (rsm).desing: unknown key (value 'ccd'); allowed keys:" in msg
     assert "design" in msg
-    assert "stage type 'optimum' is not one of screening, ascent, rsm" in msg
+    assert "stage type 'optimum' is not one of screening, ascent, secant, rsm" in msg
     plan_dict = copy.deepcopy(BASE)
     plan_dict["calibration"][0]["stages"][0]["design"] = "bbd"
     msg = problems(plan_dict)
@@ -423,3 +423,17 @@ def test_calibrate_out_naming_a_file_exits_2(tmp_path):
     assert res.exit_code == 2, res.output
     assert "taken.txt" in res.output and "Traceback" not in res.output
     assert f.read_text() == "x"
+
+
+def test_quick_fixed_replaces_fixed_in_the_quick_variant_only(plan_dict):
+    from plugdem.calibration.plan import parse_plan
+
+    d = {**plan_dict, "fixed": {"x.b": 0.25}, "quick_fixed": {"x.b": -0.25}}
+    d["calibration"][0]["factors"] = d["calibration"][0]["factors"][:1]
+    d["calibration"][0]["fixed"] = {"x.c": 0.5}
+    d["calibration"][0]["quick_fixed"] = {"x.c": -0.5}
+    d["calibration"][0]["stages"] = [{"type": "secant"}]
+    std, quick = parse_plan(d), parse_plan(d, quick=True)
+    assert std.fixed == {"x.b": 0.25} and quick.fixed == {"x.b": -0.25}
+    assert std.calibration[0].fixed == {"x.c": 0.5}
+    assert quick.calibration[0].fixed == {"x.c": -0.5}

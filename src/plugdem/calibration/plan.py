@@ -262,16 +262,24 @@ def _known_keys(parent: tuple, raw: Any) -> str:
     return "allowed keys: " + ", ".join(keys)
 
 
-#: block keys that replace ``stages`` / ``factors`` when the campaign runs with --quick
-QUICK_KEYS = {"quick_stages": "stages", "quick_factors": "factors"}
+#: block keys that replace ``stages`` / ``factors`` / ``fixed`` when the campaign runs
+#: with --quick (``quick_fixed`` also at the plan's top level, for its ``[fixed]``)
+QUICK_KEYS = {"quick_stages": "stages", "quick_factors": "factors", "quick_fixed": "fixed"}
 
 
 def plan_variant(data: dict[str, Any], quick: bool) -> dict[str, Any]:
     """The plan's standard or ``--quick`` variant (raw TOML data).
 
-    A block may carry ``quick_stages`` and ``quick_factors``: with ``quick`` they replace
-    its ``stages`` and ``factors`` (smaller designs, fewer factors: what --quick gives up
-    is written in the plan); without, they are dropped. Both variants are validated."""
+    A block may carry ``quick_stages``, ``quick_factors`` and ``quick_fixed``: with
+    ``quick`` they replace its ``stages``, ``factors`` and ``fixed`` (smaller designs,
+    fewer factors, other fixed values: what --quick gives up is written in the plan);
+    without, they are dropped. The plan's own ``quick_fixed`` replaces its ``[fixed]``
+    likewise. Both variants are validated."""
+    data = dict(data)
+    if "quick_fixed" in data:
+        alt = data.pop("quick_fixed")
+        if quick:
+            data["fixed"] = alt
     blocks = data.get("calibration")
     if not isinstance(blocks, list):
         return data
@@ -300,7 +308,7 @@ def _validate(data: dict[str, Any], source: str, text: str) -> Plan:
 
 
 def has_quick_variant(data: dict[str, Any]) -> bool:
-    return any(isinstance(b, dict) and any(k in b for k in QUICK_KEYS)
+    return "quick_fixed" in data or any(isinstance(b, dict) and any(k in b for k in QUICK_KEYS)
                for b in data.get("calibration") or [])
 
 
@@ -315,7 +323,8 @@ def parse_plan(data: dict[str, Any], source: str = "plan", text: str = "",
         try:
             _validate(plan_variant(data, not quick), source, text)
         except PlanError as exc:
-            which = "standard" if quick else "--quick (quick_stages / quick_factors)"
+            which = "standard" if quick else ("--quick (quick_stages / quick_factors / "
+                                              "quick_fixed)")
             raise PlanError([f"in the {which} variant: {p}" for p in exc.problems],
                             source) from None
     return plan
