@@ -229,7 +229,10 @@ def test_shipped_broccoli_plan_is_the_study_chain(quick):
     targets = {r.name: r.target for b in plan.calibration for r in b.responses}
     assert targets == {"peak_shear_force_n": 2.84, "angle_of_repose_deg": 45.19,
                        "sliding_angle_deg": 24.35, "friction_angle_deg": 23.89,
-                       "yield_force_n": 4.27}
+                       "yield_force_n": 4.27, **({} if quick else {"cohesion_kpa": 11.59})}
+    # the standard chain carries the pile's cohesion, the quick one the preset's
+    gamma = "interactions.substrate-substrate.surface_energy"
+    assert plan.fixed == ({} if quick else {gamma: 0.003})
     root = plan.block("root")
     assert len(root.factors) == (5 if quick else 11)
     assert [s.type for s in root.stages] == ["screening", "ascent", "rsm", "optimise",
@@ -242,7 +245,12 @@ def test_shipped_broccoli_plan_is_the_study_chain(quick):
     # the study's optima lie inside the repose and slide ranges
     rep = {f.name.split(".")[-1]: (f.low, f.high) for f in plan.block("repose").factors}
     assert rep["rolling_friction"][0] <= 0.14 <= rep["rolling_friction"][1]
-    assert rep["static_friction"][0] <= 0.85 <= rep["static_friction"][1]
+    if quick:
+        assert rep["static_friction"][0] <= 0.85 <= rep["static_friction"][1]
+    else:  # one factor each, by root finding from the study's values
+        assert [s.type for s in plan.block("repose").stages] == ["secant", "verify"]
+        assert [s.type for s in plan.block("slide").stages] == ["secant", "verify"]
+        assert plan.block("slide").settings == {"bonded": False}
 
 
 # ---- parameter paths and values against the preset (checked when the plan loads) -----
@@ -400,8 +408,9 @@ def test_prepare_accepts_a_joint_factor_that_must_be_positive(tmp_path):
     path = "materials.substrate.shear_modulus"  # one the repose test uses
     repose["factors"].append({"name": path, "low": 1e6, "high": 1e7})
     slide = next(b for b in data["calibration"] if b["name"] == "slide")
-    joint = next(s for s in slide["stages"] if s["type"] == "joint")
-    joint["factors"] = [*joint["factors"], path]
+    slide["stages"].append({"type": "joint", "with": ["repose"], "half_width": 0.5,
+                            "factors": ["interactions.substrate-steel.static_friction",
+                                        path]})
     plan = parse_plan(data, source=str(src))
     camp = Campaign(plan, tmp_path / "c")
     camp.prepare()  # no CampaignInputError

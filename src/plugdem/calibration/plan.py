@@ -262,17 +262,19 @@ def _known_keys(parent: tuple, raw: Any) -> str:
     return "allowed keys: " + ", ".join(keys)
 
 
-#: block keys that replace ``stages`` / ``factors`` / ``fixed`` when the campaign runs
-#: with --quick (``quick_fixed`` also at the plan's top level, for its ``[fixed]``)
-QUICK_KEYS = {"quick_stages": "stages", "quick_factors": "factors", "quick_fixed": "fixed"}
+#: block keys that replace ``stages`` / ``factors`` / ``fixed`` / ``responses`` when the
+#: campaign runs with --quick (``quick_fixed`` also at the plan's top level)
+QUICK_KEYS = {"quick_stages": "stages", "quick_factors": "factors", "quick_fixed": "fixed",
+              "quick_responses": "responses"}
 
 
 def plan_variant(data: dict[str, Any], quick: bool) -> dict[str, Any]:
     """The plan's standard or ``--quick`` variant (raw TOML data).
 
-    A block may carry ``quick_stages``, ``quick_factors`` and ``quick_fixed``: with
-    ``quick`` they replace its ``stages``, ``factors`` and ``fixed`` (smaller designs,
-    fewer factors, other fixed values: what --quick gives up is written in the plan);
+    A block may carry ``quick_stages``, ``quick_factors``, ``quick_fixed`` and
+    ``quick_responses``: with ``quick`` they replace its ``stages``, ``factors``,
+    ``fixed`` and ``responses`` (smaller designs, fewer factors, other fixed values, fewer
+    targets: what --quick gives up is written in the plan);
     without, they are dropped. The plan's own ``quick_fixed`` replaces its ``[fixed]``
     likewise. Both variants are validated."""
     data = dict(data)
@@ -323,8 +325,7 @@ def parse_plan(data: dict[str, Any], source: str = "plan", text: str = "",
         try:
             _validate(plan_variant(data, not quick), source, text)
         except PlanError as exc:
-            which = "standard" if quick else ("--quick (quick_stages / quick_factors / "
-                                              "quick_fixed)")
+            which = "standard" if quick else "--quick (quick_* keys)"
             raise PlanError([f"in the {which} variant: {p}" for p in exc.problems],
                             source) from None
     return plan
