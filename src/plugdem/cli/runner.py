@@ -192,7 +192,7 @@ def calibrate(
         "--retry-failed", help="With --resume: run failed runs again.")] = False,
     quick: Annotated[bool, typer.Option(
         "--quick", help="Experiments' quick configuration, the blocks' [calibration.quick] "
-        "settings and their quick_stages / quick_factors (smaller designs): an end-to-end "
+        "settings and their quick_* keys (smaller designs, fewer factors): an end-to-end "
         "check of the chain, not a calibration to trust.")] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
     example: Annotated[str | None, typer.Option(
