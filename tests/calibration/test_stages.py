@@ -143,3 +143,22 @@ def test_tied_parameters_follow_their_factor(tmp_path):
         assert all(r.params["x.c"] == 2 * r.params["x.a"] for r in store.runs())
     assert result.calibrated["x.c"].value == 2 * result.calibrated["x.a"].value
     assert result.calibrated["x.c"].method == "tied to x.a (× 2)"
+
+
+def test_saturated_plackett_burman_screens_like_the_study(tmp_path):
+    """PB(4) for 3 factors is saturated (the study's PB(12) for its 11 root factors): every
+    main effect and no error degree of freedom; top_k still selects (the plan check
+    allowed it, and the run once refused it: 'at least k + 2 runs')."""
+    p = plan([{
+        "name": "s", "experiment": "standin", "settings": {"noise": 0.0},
+        "response": {"name": "y1", "target": 46.0, "spread": 0.2},
+        "factors": [{"name": "x.a", "low": -0.5, "high": 0.5},
+                    {"name": "x.b", "low": -0.5, "high": 0.5},
+                    {"name": "x.c", "low": -0.5, "high": 0.5}],
+        "stages": [{"type": "screening", "design": "plackett_burman", "runs": 4,
+                    "top_k": 2}]}])
+    result = run(p, tmp_path)
+    assert result.exit_code == 0, result.message
+    scr = stage(tmp_path, "s", "screening")["result"]
+    assert scr["selected"] == ["x.a", "x.b"]  # y1: 2a + 3b against 0.5c
+    assert len(scr["runs"]) == 4

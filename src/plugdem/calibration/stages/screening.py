@@ -89,7 +89,9 @@ def run(stage: ScreeningStage, ctx: StageContext, hold: dict[str, float] | None 
     check_design_bounds(ctx.block, design, where)
     records = ctx.run(stage, [ctx.params({}, p) for p in design_points(design)])
     response = response_target(ctx, stage.response)
-    ok, y = need_responses(records, response.name, design.n_factors + 2, where)
+    # a saturated design (runs = factors + 1, the study's PB(12) for 11 factors) has
+    # every effect and no error degree of freedom: Lenth's PSE or top_k select
+    ok, y = need_responses(records, response.name, design.n_factors + 1, where)
     x = design.coded[ok]
     dummy = design.dummy[ok] if design.dummy.shape[1] else None
     try:
