@@ -18,7 +18,10 @@ Set-up
    ``particle_scale``, the materials, the substrate contact-radius scale, the *preset's*
    substrate–substrate and substrate–steel interactions used while settling (not the
    run's), the settling criterion (``settle_time_s``, ``settle_ke_ratio``,
-   ``solid_fraction_guess``) and the seed.
+   ``solid_fraction_guess``), the preparation (its stress, time step and servo; its hold
+   ends when the plate moves slower than 5 % of ``shear_speed_mm_s``) and the seed.
+   The specimen consolidated under each σ_n is cached as well
+   (:meth:`DirectShear.consolidation_settings`).
 2. **Per normal stress** σ_n: load the specimen, apply the run's interactions and bond
    spec, put a steel disk (the loading plate) on top and hold N = σ_n A (A = π D²/4)
    with :class:`plugdem.engine.motion.Servo` for ``consolidation_s``; bond (with
@@ -344,6 +347,8 @@ class DirectShear(Experiment):
             "preparation_stress_kpa": c.preparation_stress_kpa,
             "dt_rayleigh_fraction": c.dt_rayleigh_fraction,
             "servo": [c.servo_gain_factor, c.servo_max_speed_mm_s],
+            # the preparation's hold ends when the plate moves slower than 5 % of it
+            "shear_speed_mm_s": c.shear_speed_mm_s,
         }
 
     def _walls(self, sim: Simulation, psd_d_max: float):
