@@ -99,3 +99,26 @@ def test_report_has_the_secant_section_and_figure(tmp_path):
     html = rep.html.read_text()
     assert "Runs of the root finder" in html and "root finding" in html
     assert any("secant" in str(f) for f in rep.figures)
+
+
+def test_a_batch_brackets_the_newton_point_and_needs_fewer_rounds(tmp_path):
+    """batch = 2: each round runs the Newton point and 1.25 of its step together; the
+    root is found in no more rounds than with one point per round."""
+    def rounds(batch, out):
+        p = plan([_block([{"type": "secant", "tolerance_percent": 0.01, "max_runs": 12,
+                           "batch": batch}])])
+        result = run(p, out)
+        assert result.exit_code == 0, result.message
+        r = stage(out, "s", "secant")["result"]
+        assert r["converged"]
+        assert result.calibrated["x.c"].value == pytest.approx(2 - 2 ** 0.5, abs=1e-3)
+        return r
+
+    one, two = rounds(1, tmp_path / "one"), rounds(2, tmp_path / "two")
+    newton_two = [h for h in two["history"] if h["kind"] == "newton"]
+    assert len(newton_two) % 2 == 0 and len(newton_two) >= 2
+    first, second = newton_two[0]["coded"][0], newton_two[1]["coded"][0]
+    start = two["history"][0]["coded"][0]
+    assert (second - start) / (first - start) == pytest.approx(1.25)
+    n_one = len([h for h in one["history"] if h["kind"] == "newton"])
+    assert len(newton_two) // 2 <= n_one

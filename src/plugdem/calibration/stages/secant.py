@@ -50,6 +50,7 @@ class SecantStage(StageSpec):
     max_step: float = Field(1.0, gt=0)
     tolerance_percent: float = Field(1.0, gt=0)
     max_runs: int = Field(6, ge=2, le=50)
+    batch: int = Field(1, ge=1, le=8)
 
     def names(self, block) -> list[str]:
         return list(self.factors or [f.name for f in block.factors])
@@ -166,21 +167,30 @@ def run(stage: SecantStage, ctx: StageContext, hold: dict[str, float] | None = N
         big = float(np.max(np.abs(dx)))
         if big > stage.max_step:
             dx *= stage.max_step / big
-        x_new = np.clip(done_x[b] + dx, lo_c, hi_c)
-        if np.allclose(x_new, done_x[b], rtol=0, atol=1e-9):
+        # the Newton point and, with batch = n > 1, n − 1 more along the same step at
+        # 1.25, 0.75, 1.5, 0.5 … of it, run together: the extra workers measure the
+        # slope near the root (the Jacobian's update) instead of waiting
+        n = min(stage.batch, stage.max_runs - len(records))
+        fractions = [1.0] + [1.0 + (-1) ** m * 0.25 * (m // 2 + 1) for m in range(n - 1)]
+        xs = [np.clip(done_x[b] + f * dx, lo_c, hi_c) for f in fractions]
+        if all(np.allclose(x, done_x[b], rtol=0, atol=1e-9) for x in xs):
             stop = "the Newton step left the factors' physical bounds"
             break
-        (r_new,) = run_points([x_new], ["newton" if not failed_in_row else "halved"])
-        if r_new is None:
+        kind = "newton" if not failed_in_row else "halved"
+        res_new = run_points(xs, [kind] * len(xs))
+        if all(r is None for r in res_new):
             failed_in_row += 1
+        else:
+            failed_in_row = 0
+        base_x, base_r = done_x[b], done_r[b]
+        for x_new, r_new in zip(xs, res_new, strict=True):
             done_x.append(x_new)
-            done_r.append(None)
-            continue
-        failed_in_row = 0
-        step = x_new - done_x[b]
-        jac += np.outer(r_new - done_r[b] - jac @ step, step) / float(step @ step)
-        done_x.append(x_new)
-        done_r.append(r_new)
+            done_r.append(r_new)
+            if r_new is None:
+                continue
+            step = x_new - base_x
+            if float(step @ step) > 0:
+                jac += np.outer(r_new - base_r - jac @ step, step) / float(step @ step)
 
     b = best_index()
     x_best = done_x[b]
