@@ -6,9 +6,11 @@ For a block whose responses move smoothly and monotonically with its factors (th
 sliding angle with the substrate–steel friction, the pile with the rolling friction, a
 shear test's friction angle and cohesion with the bonds' stiffness and strength) a
 root finder reaches the target in a few runs: one at the start point and one probe per
-factor (run together: they are independent), then one Newton step per run from the
+factor (run together: they are independent), then one Newton step per round from the
 best point so far with the Jacobian updated by Broyden's rank-one rule, until every
-response is within ``tolerance_percent`` of its target or ``max_runs`` have run.
+response is within ``tolerance_percent`` of its target or ``max_runs`` have run. With
+``batch`` = n > 1 a round also runs n − 1 points further along the Newton step (1.25,
+0.75, 1.5 … of it), which keeps n workers busy and updates the slope near the root.
 
 The stage works in the factors' coded units (log factors in log space); the residual of
 a response is its relative error (y − target) / |target|. A Newton step is capped at
