@@ -7,8 +7,11 @@ preset's bonds: a 9-minute look at the standard-size substrate's φ and c
 
     NUMBA_NUM_THREADS=1 .venv/bin/python benchmarks/direct_shear_small_box.py
 """
-import json, time
+import json
+import time
+
 from plugdem.experiments.base import get_experiment
+
 E = get_experiment("direct_shear")(quick=True, threads=1, particle_scale=1.0, rolling_stick=True,
                                    dt_rayleigh_fraction=0.1)
 t = time.perf_counter()
