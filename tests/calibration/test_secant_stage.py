@@ -122,3 +122,20 @@ def test_a_batch_brackets_the_newton_point_and_needs_fewer_rounds(tmp_path):
     assert (second - start) / (first - start) == pytest.approx(1.25)
     n_one = len([h for h in one["history"] if h["kind"] == "newton"])
     assert len(newton_two) // 2 <= n_one
+
+
+def test_broyden_update_refuses_a_slope_of_the_wrong_sign():
+    """The standard pile: 44.17° at μr 0.14, 50.62° at 0.185 (slope > 0), then 44.10° at
+    0.147 (scatter): the secant through the last two points has the wrong sign."""
+    import numpy as np
+
+    from plugdem.calibration.stages.secant import broyden_update
+
+    jac = np.array([[(50.62 - 44.17) / 45.19 / 0.5]])  # per coded unit (probe 0.5)
+    same, kept = broyden_update(jac, np.array([0.08]), np.array([(44.10 - 44.17) / 45.19]))
+    assert not kept and same is jac
+    new, kept = broyden_update(jac, np.array([0.08]), np.array([(44.60 - 44.17) / 45.19]))
+    assert kept and 0 < new[0, 0] < jac[0, 0]
+    two = np.array([[1.0, 0.2], [0.1, 1.0]])
+    upd, kept = broyden_update(two, np.array([0.1, 0.0]), np.array([0.09, 0.012]))
+    assert kept and np.allclose(upd @ [0.1, 0.0], [0.09, 0.012])  # the secant condition

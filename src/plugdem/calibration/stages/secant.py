@@ -74,6 +74,24 @@ def _residuals(record, names: list[str], targets: np.ndarray) -> np.ndarray | No
     return (y - targets) / np.abs(targets)
 
 
+def broyden_update(jac: np.ndarray, step: np.ndarray, dr: np.ndarray
+                   ) -> tuple[np.ndarray, bool]:
+    """Broyden's rank-one update of ``jac`` for a step ``step`` that changed the residuals
+    by ``dr``: J + (dr − J s) sᵀ / (sᵀ s). Refused (``jac`` returned, False) when it
+    would flip the sign of the Jacobian's determinant — in one dimension, the sign of the
+    slope: a noisy response (a pile's angle scatters by a degree between specimens)
+    measured at two close points can give a secant of the wrong sign, and a Newton step
+    on it runs away from the root. The responses are assumed to keep their direction
+    of change over the stage's range."""
+    ss = float(step @ step)
+    if ss == 0:
+        return jac, False
+    new = jac + np.outer(dr - jac @ step, step) / ss
+    if np.sign(np.linalg.det(new)) != np.sign(np.linalg.det(jac)):
+        return jac, False
+    return new, True
+
+
 def _coded_bound(f: doe.Factor, v: float, side: int) -> float:
     """A physical bound in the factor's coded units (±inf where there is none, or at
     0 for a log factor)."""
@@ -143,6 +161,11 @@ def run(stage: SecantStage, ctx: StageContext, hold: dict[str, float] | None = N
         errs = [np.max(np.abs(r)) if r is not None else math.inf for r in done_r]
         return int(np.argmin(errs))
 
+    rejected: list[int] = []  # runs whose Broyden update was refused (sign flip)
+
+    def xs_index(xs: list[np.ndarray], x: np.ndarray) -> int:
+        return next(i for i, v in enumerate(xs) if v is x)
+
     tol = stage.tolerance_percent / 100
     stop = f"max_runs ({stage.max_runs}) reached"
     failed_in_row = 0
@@ -190,9 +213,9 @@ def run(stage: SecantStage, ctx: StageContext, hold: dict[str, float] | None = N
             done_r.append(r_new)
             if r_new is None:
                 continue
-            step = x_new - base_x
-            if float(step @ step) > 0:
-                jac += np.outer(r_new - base_r - jac @ step, step) / float(step @ step)
+            jac, kept = broyden_update(jac, x_new - base_x, r_new - base_r)
+            if not kept:
+                rejected.append(len(history) - len(xs) + xs_index(xs, x_new))
 
     b = best_index()
     x_best = done_x[b]
@@ -206,6 +229,7 @@ def run(stage: SecantStage, ctx: StageContext, hold: dict[str, float] | None = N
         "factors": names, "responses": rnames, "targets": targets.tolist(),
         "tolerance_percent": stage.tolerance_percent, "history": history, "best": b,
         "converged": converged, "stop": stop, "point": pt, "jacobian": jac.tolist(),
+        "updates_refused": rejected,
         "error_percent": (100 * done_r[b]).tolist(), "region": region.to_dict(),
         "runs": runs_json(records),
     }
