@@ -18,6 +18,13 @@ a response is its relative error (y − target) / |target|. A Newton step is cap
 bounds; a step whose run fails is halved back towards the best point. Its point is the
 best run (the smallest largest |relative error|): a simulated point, not a prediction,
 which a ``verify`` stage after it replicates.
+
+Broyden's update (Broyden 1965, Math. Comp. 19:577; Dennis & Schnabel, *Numerical
+Methods for Unconstrained Optimization and Nonlinear Equations*, 1983, §8.1): with the
+step s = x₊ − x and the change of the residuals y = r(x₊) − r(x),
+J₊ = J + (y − J s) sᵀ / (sᵀ s), the smallest change of J (Frobenius norm) for which
+J₊ s = y; the Newton step from x is −J⁻¹ r(x). An update that flips the sign of det J
+is refused (:func:`broyden_update`).
 """
 
 from __future__ import annotations
