@@ -4,6 +4,7 @@ calibrated values hit the stand-in's analytic truth."""
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ import typer
 from scipy.optimize import brentq, fsolve
 from typer.testing import CliRunner
 
+from plugdem.calibration.plan import example_plans
 from plugdem.cli.runner import register
 from plugdem.experiments.standin import StandIn
 from plugdem.presets import load_preset
@@ -126,3 +128,72 @@ def test_bad_input_exit_codes(tmp_path):
     assert res.exit_code == 2 and "stages" in res.stderr
     res = runner.invoke(cli(), ["calibrate", "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
+
+
+def test_a_finished_campaign_leaves_no_partial_preset(campaign):
+    out, _ = campaign
+    assert not (out / "partial_preset.toml").exists()
+    assert load_preset(out / "calibrated_preset.toml")["calibration"]["complete"] is True
+
+
+def _replay(folder, *extra):
+    res = CliRunner().invoke(cli(), ["calibrate", *extra, "--out", str(folder),
+                                     "--workers", "0", "--from-store", "--json",
+                                     "--no-report"])
+    return res, (json.loads(res.stdout) if res.stdout.strip().startswith("{") else None)
+
+
+def test_from_store_concludes_the_same_without_running(campaign, tmp_path):
+    out, summary = campaign
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    before = store_snapshot(copy)
+    res, doc = _replay(copy, "--example", "standin")
+    assert res.exit_code == 0, res.output
+    assert doc["executed_runs"] == 0
+    assert {p: v["value"] for p, v in doc["calibrated"].items()} == \
+        {p: v["value"] for p, v in summary["calibrated"].items()}
+    after = store_snapshot(copy)
+    assert after["runs"] == before["runs"]  # no run added or changed
+    assert after["stages"] == before["stages"]  # the same stage results
+
+
+def test_from_store_stops_at_the_first_new_run_and_writes_the_partial_preset(
+        campaign, tmp_path):
+    out, summary = campaign
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    shipped = example_plans()["standin"]
+    text = shipped.read_text().replace(
+        'preset = "presets/standin.toml"',
+        f'preset = "{(shipped.parent / "presets" / "standin.toml").as_posix()}"')
+    # the check block's settings change: its run is one the store does not hold
+    text = text.replace('name = "check"\nexperiment = "standin"\nsettings = { noise = 0.05 }',
+                        'name = "check"\nexperiment = "standin"\nsettings = { noise = 0.06 }')
+    assert "noise = 0.06" in text
+    plan = tmp_path / "plan.toml"
+    plan.write_text(text)
+    res, doc = _replay(copy, str(plan))
+    assert res.exit_code == 1
+    assert doc["executed_runs"] == 0
+    assert "check/check needs 1 new run(s); --from-store runs none" in doc["message"]
+    assert [b["status"] for b in doc["blocks"]] == ["done", "done", "stopped", "not started"]
+    assert not (copy / "calibrated_preset.toml").exists()  # the earlier go's: stale
+    partial = load_preset(copy / "partial_preset.toml")
+    cal = partial["calibration"]
+    assert cal["complete"] is False
+    assert cal["blocks_done"] == ["angle", "slide"]
+    assert cal["blocks_to_run"] == ["check", "posterior"]
+    for p in ("x.a", "x.b", "x.c"):
+        assert cal["parameters"][p]["value"] == summary["calibrated"][p]["value"]
+    assert partial["x"]["c"] == summary["calibrated"]["x.c"]["value"]
+    with Store.in_folder(copy) as store:
+        assert not store.runs(status="pending")  # nothing was queued
+        assert {r["param"] for r in store.calibrated()} == {"x.a", "x.b", "x.c"}
+
+
+def test_from_store_needs_a_campaign(tmp_path):
+    res = CliRunner().invoke(cli(), ["calibrate", "--example", "standin", "--out",
+                                     str(tmp_path / "none"), "--from-store"])
+    assert res.exit_code == 2
+    assert "--from-store" in res.output and "holds no campaign store" in res.output

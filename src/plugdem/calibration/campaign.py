@@ -6,7 +6,14 @@ runs the stages of :mod:`plugdem.calibration.stages` in order, giving them a con
 whose ``run`` sends design points to the :class:`~plugdem.runner.Runner`. Stage
 results go to the store's ``stages`` table (models also as JSON files under
 ``models/``); the calibrated set goes to the ``calibrated`` table and to
-``calibrated_preset.toml``.
+``calibrated_preset.toml``. While blocks are still to run, every finished block also
+rewrites ``partial_preset.toml``: the base preset with the values calibrated so far,
+its ``[calibration]`` table naming the blocks done and those still to run (a campaign
+run in several goes gives a usable preset after each; the full preset replaces it, and
+it removes a full preset left by an earlier go).
+With ``from_store`` (``plugdem calibrate --from-store``) nothing is run: the stages
+conclude what the stored runs allow and the campaign stops at the first that needs a
+new run.
 
 Every run's parameters are, in increasing priority: the plan's ``[fixed]``, the
 calibrated values of the blocks named in ``use_calibrated``, the block's ``fixed``,
@@ -34,6 +41,7 @@ from plugdem.calibration.preset_out import calibrated_preset, write_toml
 from plugdem.runner import (
     Executor,
     ExperimentConfig,
+    NeedsNewRuns,
     PlannedRun,
     Runner,
     RunRecord,
@@ -53,6 +61,7 @@ from plugdem.runner.store import (
 )
 
 PRESET_NAME = "calibrated_preset.toml"
+PARTIAL_PRESET_NAME = "partial_preset.toml"
 
 
 class CampaignInputError(ValueError):
@@ -241,13 +250,14 @@ class Campaign:
 
     def __init__(self, plan: Plan, out_dir: str | Path, executor: Executor | None = None,
                  *, quick: bool = False, resume: bool = False, retry_failed: bool = False,
-                 reporter: Reporter | None = None):
+                 reporter: Reporter | None = None, from_store: bool = False):
         self.plan = plan
         self.out_dir = Path(out_dir)
         self.executor = executor or SerialExecutor()
         self.quick = quick
         self.resume = resume
         self.retry_failed = retry_failed
+        self.from_store = from_store
         self.reporter = reporter or Reporter()
         self.configs: dict[str, ExperimentConfig] = {}
         self.block_results: dict[str, BlockOutcome] = {}
@@ -382,8 +392,13 @@ class Campaign:
         store.set_meta({"plan_name": self.plan.name, "plan_path": self.plan.source,
                         "plan_text": self.plan.text, "quick": str(self.quick).lower(),
                         "plugdem_version": plugdem.__version__, "state": "running",
-                        "message": "", "executor": self.executor.describe()})
+                        "message": "", "executor": self.describe_executor()})
         return store
+
+    def describe_executor(self) -> str:
+        if self.from_store:
+            return "from the store: nothing is run"
+        return self.executor.describe()
 
     # ---- running ----------------------------------------------------------------------
     def run(self) -> CampaignResult:
@@ -435,7 +450,7 @@ class Campaign:
         if self.plan.text:
             (self.out_dir / "plan.toml").write_text(self.plan.text)
         self.runner = Runner(self.store, self.executor, self.out_dir,
-                             retry_failed=self.retry_failed)
+                             retry_failed=self.retry_failed, stored_only=self.from_store)
         self.reporter.campaign_started(self)
         exit_code, message = 0, ""
         outcomes: list[BlockOutcome] = []
@@ -453,6 +468,7 @@ class Campaign:
         preset_path = None
         if exit_code == 0:
             preset_path = self._write_preset(calibrated, outcomes)
+            (self.out_dir / PARTIAL_PRESET_NAME).unlink(missing_ok=True)
             failed = [o.label for o in outcomes if o.passed is False]
             if failed:
                 exit_code = 1
@@ -485,6 +501,14 @@ class Campaign:
             self.reporter.stage_started(block.label, stage.label, stage.type)
             try:
                 out = self._dispatch(stage, ctx, hold, point)
+            except NeedsNewRuns as exc:  # --from-store: the stage is left as it was
+                outcome.status = "stopped"
+                outcome.message = (f"{block.label}/{stage.label} needs {exc.n} new run(s); "
+                                   "--from-store runs none (resume without it to run them)")
+                self.reporter.stage_finished(block.label, stage.label, "stopped",
+                                             outcome.message)
+                self.block_results[block.label] = outcome
+                return outcome
             except (PolicyStop, st.StageError) as exc:
                 status = "stopped" if isinstance(exc, PolicyStop) else "failed"
                 self.store.finish_stage(block.label, stage.label, status, None, str(exc))
@@ -534,7 +558,25 @@ class Campaign:
         outcome.status = "done"
         self.block_results[block.label] = outcome
         self.blocks_done.append(outcome)
+        if len(self.blocks_done) < len(self.plan.calibration):
+            self._write_partial_preset()
         return outcome
+
+    def _write_partial_preset(self) -> Path:
+        """``partial_preset.toml`` and the store's ``calibrated`` table: the values of
+        the blocks finished so far (see the module docstring)."""
+        calibrated: dict[str, CalibratedValue] = {}
+        for o in self.blocks_done:
+            calibrated.update(o.calibrated)
+        self.store.set_calibrated([(c.param, c.value, c.block, c.stage, c.method)
+                                   for c in calibrated.values()])
+        done = [o.label for o in self.blocks_done]
+        extra = {"complete": False, "blocks_done": done,
+                 "blocks_to_run": [b.label for b in self.plan.calibration
+                                   if b.label not in done]}
+        # a full preset from an earlier go (another plan, perhaps) is no longer the state
+        (self.out_dir / PRESET_NAME).unlink(missing_ok=True)
+        return self._write_preset(calibrated, self.blocks_done, PARTIAL_PRESET_NAME, extra)
 
     def _dispatch(self, stage, ctx, hold, point) -> st.StageOutput:
         return st.stage_type(stage.type).run(stage, ctx, hold, point)
@@ -585,7 +627,8 @@ class Campaign:
         return files
 
     def _write_preset(self, calibrated: dict[str, CalibratedValue],
-                      outcomes: list[BlockOutcome]) -> Path:
+                      outcomes: list[BlockOutcome], name: str = PRESET_NAME,
+                      extra: dict[str, Any] | None = None) -> Path:
         params = {}
         for p, c in calibrated.items():
             entry = {"value": c.value, "block": c.block, "stage": c.stage, "method": c.method}
@@ -601,14 +644,17 @@ class Campaign:
             "plan": self.plan.name, "plan_file": self.plan.source,
             "campaign": str(self.out_dir.resolve()), "base_preset": self.plan.preset,
             "plugdem_version": plugdem.__version__, "written_at": now(),
-            "quick": self.quick, "parameters": params,
+            "quick": self.quick, **(extra or {"complete": True}), "parameters": params,
         }
         data = calibrated_preset(self.preset, {p: c.value for p, c in calibrated.items()},
                                  json.loads(dumps(provenance)))
         comment = (f"Calibrated preset written by `plugdem calibrate` from plan "
                    f"{self.plan.name!r}\n(base preset {self.plan.preset!r}); the "
                    "[calibration] table says where each value came from.")
-        return write_toml(self.out_dir / PRESET_NAME, data, comment)
+        if extra:
+            comment += ("\nPARTIAL: the blocks " + ", ".join(extra["blocks_to_run"])
+                        + " have not run; their parameters are the base preset's.")
+        return write_toml(self.out_dir / name, data, comment)
 
 
 def _relative(path: str, base: Path) -> str:

@@ -56,7 +56,7 @@ class RichReporter:
 
     def campaign_started(self, campaign) -> None:
         self.console.print(f"campaign {campaign.plan.name!r} → {campaign.out_dir} "
-                           f"({campaign.executor.describe()}"
+                           f"({campaign.describe_executor()}"
                            f"{', quick' if campaign.quick else ''})")
         self.progress.start()
 
@@ -190,6 +190,10 @@ def calibrate(
                                          "skipping finished runs.")] = False,
     retry_failed: Annotated[bool, typer.Option(
         "--retry-failed", help="With --resume: run failed runs again.")] = False,
+    from_store: Annotated[bool, typer.Option(
+        "--from-store", help="Run nothing: conclude what the stored runs allow (fits, "
+        "optimum, verification, partial_preset.toml, the report) and stop at the first "
+        "stage that needs a new run. Needs an existing campaign in --out.")] = False,
     quick: Annotated[bool, typer.Option(
         "--quick", help="Experiments' quick configuration, the blocks' [calibration.quick] "
         "settings and their quick_* keys (smaller designs, fewer factors): an end-to-end "
@@ -224,6 +228,14 @@ def calibrate(
             raise _fail(problem)
     if retry_failed and not resume and not (out / "campaign.sqlite").exists():
         retry_failed = False
+    if from_store:
+        if not (out / "campaign.sqlite").is_file():
+            raise _fail(f"--from-store: {out} holds no campaign store (campaign.sqlite); "
+                        "it replays a campaign that has run")
+        if retry_failed:
+            raise _fail("--from-store runs nothing, so --retry-failed cannot apply; "
+                        "give one of them")
+        resume = True
     try:
         plan = load_plan(plan_file, quick=quick)
     except PlanError as exc:
@@ -232,7 +244,7 @@ def calibrate(
     executor = _executor(workers, threads, scheduler)
     reporter = RichReporter(console)
     campaign = Campaign(plan, out, executor, quick=quick, resume=resume,
-                        retry_failed=retry_failed, reporter=reporter)
+                        retry_failed=retry_failed, reporter=reporter, from_store=from_store)
     try:
         with interrupt_on_signals():  # SIGTERM/SIGINT: stop the pool, keep the store
             result = campaign.run()

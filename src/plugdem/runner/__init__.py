@@ -20,7 +20,7 @@ from plugdem.runner.executors import (
 )
 from plugdem.runner.keys import canonical_json, derive_seed, run_key, settings_hash
 from plugdem.runner.lock import CampaignLock, CampaignLocked
-from plugdem.runner.runner import ExperimentConfig, PlannedRun, Runner
+from plugdem.runner.runner import ExperimentConfig, NeedsNewRuns, PlannedRun, Runner
 from plugdem.runner.store import (
     STORE_NAME,
     RunRecord,
@@ -32,8 +32,8 @@ from plugdem.runner.store import (
 
 __all__ = [
     "STORE_NAME", "CampaignLock", "CampaignLocked", "DaskExecutor", "Executor",
-    "ExperimentConfig", "Interrupted", "LocalExecutor", "PlannedRun", "RunOutcome",
-    "RunRecord", "RunSpec", "Runner", "SerialExecutor", "Store", "StoreDamaged",
+    "ExperimentConfig", "Interrupted", "LocalExecutor", "NeedsNewRuns", "PlannedRun",
+    "RunOutcome", "RunRecord", "RunSpec", "Runner", "SerialExecutor", "Store", "StoreDamaged",
     "StoreError", "StoreReadOnly", "canonical_json", "default_layout", "derive_seed",
     "execute_run", "interrupt_on_signals", "run_key", "settings_hash",
 ]

@@ -58,15 +58,27 @@ class PlannedRun:
 RunCallback = Callable[[RunRecord, bool], None]  # (record, executed now?)
 
 
+class NeedsNewRuns(RuntimeError):
+    """A runner in stored-only mode was asked for runs the store does not hold
+    finished (``plugdem calibrate --from-store``): ``n`` of them, nothing submitted."""
+
+    def __init__(self, n: int):
+        self.n = n
+        super().__init__(f"{n} run(s) the store does not hold finished")
+
+
 class Runner:
-    """Record, submit, and update runs (see the module docstring)."""
+    """Record, submit, and update runs (see the module docstring). With
+    ``stored_only`` it submits nothing: a request that needs a run the store does not
+    hold finished raises :class:`NeedsNewRuns` before anything is recorded."""
 
     def __init__(self, store: Store, executor: Executor | None, campaign_dir: str | Path,
-                 *, retry_failed: bool = False):
+                 *, retry_failed: bool = False, stored_only: bool = False):
         self.store = store
         self.executor = executor or SerialExecutor()
         self.campaign_dir = Path(campaign_dir).resolve()
         self.retry_failed = retry_failed
+        self.stored_only = stored_only
         self.executed = 0  # runs executed by this runner (not skipped)
 
     def run_dir(self, key: str) -> Path:
@@ -91,6 +103,8 @@ class Runner:
         todo = [k for k in unique
                 if k not in existing or existing[k].status in ("pending", "running")
                 or (existing[k].status == "failed" and self.retry_failed)]
+        if todo and self.stored_only:
+            raise NeedsNewRuns(len(todo))
         for k in unique:
             if k not in todo and on_record is not None:
                 on_record(existing[k], False)
