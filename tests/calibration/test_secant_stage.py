@@ -139,3 +139,22 @@ def test_broyden_update_refuses_a_slope_of_the_wrong_sign():
     two = np.array([[1.0, 0.2], [0.1, 1.0]])
     upd, kept = broyden_update(two, np.array([0.1, 0.0]), np.array([0.09, 0.012]))
     assert kept and np.allclose(upd @ [0.1, 0.0], [0.09, 0.012])  # the secant condition
+
+
+def test_the_calibrated_preset_carries_the_plans_fixed_values(tmp_path):
+    """Every run used the plan's [fixed] x.a = 0.3: a preset without it would not give the
+    verified response. y2 = 24 + 1.5a − 2c + 0.5c² = 23 at a = 0.3: c = 2 − √1.1."""
+    from plugdem.presets import load_preset
+
+    p = plan([_block([{"type": "secant", "tolerance_percent": 0.01, "max_runs": 8},
+                      {"type": "verify", "replicates": 1, "tolerance_percent": 1}])],
+             fixed={"x.a": 0.3})
+    result = run(p, tmp_path)
+    assert result.exit_code == 0, result.message
+    c = result.calibrated["x.c"].value
+    assert c == pytest.approx(2 - 1.1 ** 0.5, abs=1e-3)
+    preset = load_preset(result.preset_path)
+    assert preset["x"]["a"] == 0.3 and preset["x"]["c"] == c
+    assert preset["calibration"]["fixed"] == {"x.a": 0.3}
+    y2 = StandIn.truth(preset["x"]["a"], preset["x"]["b"], preset["x"]["c"])[1]
+    assert y2 == pytest.approx(23.0, rel=1e-4)

@@ -646,8 +646,10 @@ class Campaign:
             "plugdem_version": plugdem.__version__, "written_at": now(),
             "quick": self.quick, **(extra or {"complete": True}), "parameters": params,
         }
-        data = calibrated_preset(self.preset, {p: c.value for p, c in calibrated.items()},
-                                 json.loads(dumps(provenance)))
+        # the plan's [fixed] values are what every run used: the preset carries them
+        provenance["fixed"] = dict(self.plan.fixed)
+        values = {**self.plan.fixed, **{p: c.value for p, c in calibrated.items()}}
+        data = calibrated_preset(self.preset, values, json.loads(dumps(provenance)))
         comment = (f"Calibrated preset written by `plugdem calibrate` from plan "
                    f"{self.plan.name!r}\n(base preset {self.plan.preset!r}); the "
                    "[calibration] table says where each value came from.")
@@ -670,3 +672,35 @@ def _safe(name: str) -> str:
 
 def _stage_line(out: st.StageOutput) -> str:
     return st.stage_type(out.type).line(out)
+
+
+def replay_preset(folder: str | Path, plan: Plan, *, quick: bool = False
+                  ) -> dict[str, Any]:
+    """The preset a campaign folder's stored runs give, without running anything and
+    without touching the folder: its store is copied (an SQLite online backup, safe
+    beside a running coordinator) into a temporary folder and the plan replayed there
+    ``from_store``. Returns the full calibrated preset if every block concludes, else
+    the partial one; :class:`CampaignInputError` if not even the first block does."""
+    import sqlite3
+    import tempfile
+
+    from plugdem.presets import load_preset
+
+    src = Path(folder) / STORE_NAME
+    if not src.is_file():
+        raise CampaignInputError(f"{folder} holds no campaign store ({STORE_NAME})")
+    with tempfile.TemporaryDirectory(prefix="plugdem-replay-") as tmp:
+        out = Path(tmp) / "campaign"
+        out.mkdir()
+        with sqlite3.connect(f"file:{src}?mode=ro", uri=True) as live, \
+                sqlite3.connect(out / STORE_NAME) as copy:
+            live.backup(copy)
+        live.close()
+        copy.close()
+        result = Campaign(plan, out, SerialExecutor(), quick=quick, resume=True,
+                          from_store=True).run()
+        for name in (PRESET_NAME, PARTIAL_PRESET_NAME):
+            if (out / name).is_file():
+                return load_preset(out / name)
+    raise CampaignInputError(f"{folder}: no block concludes from the stored runs "
+                             f"({result.message})")
