@@ -158,3 +158,30 @@ def test_the_calibrated_preset_carries_the_plans_fixed_values(tmp_path):
     assert preset["calibration"]["fixed"] == {"x.a": 0.3}
     y2 = StandIn.truth(preset["x"]["a"], preset["x"]["b"], preset["x"]["c"])[1]
     assert y2 == pytest.approx(23.0, rel=1e-4)
+
+
+def test_common_seed_runs_every_point_on_one_seed_and_verify_on_fresh_ones(tmp_path):
+    """Common random numbers: with noise, every secant point shares one seed (the
+    stand-in's noise is then the same offset at every point, so the slope is exact);
+    the verify replicates each get their own."""
+    from plugdem.runner import Store
+
+    p = plan([_block([{"type": "secant", "tolerance_percent": 0.01, "max_runs": 8,
+                       "common_seed": True},
+                      {"type": "verify", "replicates": 2, "tolerance_percent": 2}],
+                     noise=0.05)])
+    result = run(p, tmp_path)
+    assert result.exit_code == 0, result.message
+    with Store.in_folder(tmp_path / "out") as store:
+        secant = [r.seed for r in store.runs() if r.stage == "secant"]
+        verify = [r.seed for r in store.runs() if r.stage == "verify"]
+    assert len(secant) >= 3 and len(set(secant)) == 1
+    assert len(set(verify)) == 2 and secant[0] not in verify
+    # the same draw at every point: y2 + offset = 23 is solved as if noise-free
+    r = stage(tmp_path, "s", "secant")["result"]
+    assert r["converged"]
+    offsets = [h["responses"]["y2"] - StandIn.truth(0.0, 0.0, h["actual"][0])[1]
+               for h in r["history"]]
+    assert max(offsets) - min(offsets) < 1e-12 and abs(offsets[0]) > 1e-4
+    c = result.calibrated["x.c"].value
+    assert StandIn.truth(0.0, 0.0, c)[1] + offsets[0] == pytest.approx(23.0, rel=1e-4)

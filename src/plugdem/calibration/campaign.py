@@ -215,7 +215,9 @@ class _Context:
                 block=self.block.label, stage=stage.label, point=point,
                 config=configs[i] if configs is not None else cfg,
                 params={k: float(v) for k, v in p.items()},
-                seed=self.seed(stage.label, point)))
+                # common random numbers: one seed (one specimen) for every point
+                seed=self.seed(stage.label, "common") if getattr(stage, "common_seed", False)
+                else self.seed(stage.label, point)))
         rep = self.campaign.reporter
         rep.runs_planned(self.block.label, stage.label, len(planned))
         records = self.campaign.runner.run(planned, rep.run_recorded)

@@ -19,6 +19,14 @@ bounds; a step whose run fails is halved back towards the best point. Its point 
 best run (the smallest largest |relative error|): a simulated point, not a prediction,
 which a ``verify`` stage after it replicates.
 
+``common_seed = true`` runs every point of the stage with one seed (common random
+numbers: Law & Kelton, *Simulation Modeling and Analysis*, ch. 11): where a seed draws
+the specimen (a pile's or a bed's packing, a shear specimen), every point is then the
+same specimen with other parameters, so a secant's slope is the response's and not the
+specimens' scatter, and a specimen cached by its seed is built once for the stage. The
+``verify`` stage after it runs fresh seeds: the calibration is then shown on specimens
+it was not found on.
+
 Broyden's update (Broyden 1965, Math. Comp. 19:577; Dennis & Schnabel, *Numerical
 Methods for Unconstrained Optimization and Nonlinear Equations*, 1983, §8.1): with the
 step s = x₊ − x and the change of the residuals y = r(x₊) − r(x),
@@ -60,6 +68,7 @@ class SecantStage(StageSpec):
     tolerance_percent: float = Field(1.0, gt=0)
     max_runs: int = Field(6, ge=2, le=50)
     batch: int = Field(1, ge=1, le=8)
+    common_seed: bool = False
 
     def names(self, block) -> list[str]:
         return list(self.factors or [f.name for f in block.factors])
