@@ -52,6 +52,28 @@ def test_explicit_path_then_verify_like_the_composite(tmp_path):
     assert result.calibrated["x.a"].stage == "ascent"
 
 
+def test_an_explicit_path_on_a_common_seed(tmp_path):
+    """common_seed: every step of the path one seed (the composite's one plug); the verify
+    replicates fresh ones; a verify stage does not take the key (unknown there)."""
+    block = {
+        "name": "composite", "experiment": "standin", "settings": {"noise": 0.02},
+        "response": {"name": "y1", "target": 45.5, "spread": 0.2},  # a = 1/3
+        "factors": [{"name": "x.a", "low": 0, "high": 1}],
+        "stages": [{"type": "ascent", "start": {"x.a": 0.0}, "increment": {"x.a": 0.2},
+                    "max_steps": 6, "batch": 2, "common_seed": True},
+                   {"type": "verify", "replicates": 2, "tolerance_spreads": 3}]}
+    result = run(plan([block]), tmp_path)
+    assert result.exit_code == 0, result.message
+    with Store.in_folder(tmp_path / "out") as store:
+        path = [r.seed for r in store.runs() if r.stage == "ascent"]
+        verify = [r.seed for r in store.runs() if r.stage == "verify"]
+    assert len(path) >= 2 and len(set(path)) == 1
+    assert len(set(verify)) == 2 and path[0] not in verify
+    block["stages"][1]["common_seed"] = True
+    with pytest.raises(PlanError, match="common_seed"):
+        plan([block])
+
+
 def test_p_value_selection_on_a_fractional_factorial(tmp_path):
     p = plan([{
         "name": "s", "experiment": "standin", "settings": {"noise": 0.05},

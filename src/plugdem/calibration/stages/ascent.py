@@ -2,6 +2,8 @@
 above the target) from the screening model, or an explicit path; points run in batches
 until the response passes its target or stops improving. The new region is centred
 where the path crosses the target (linear interpolation between the bracketing points).
+``common_seed = true`` runs every point of the path with one seed (one specimen where
+the seed draws it: common random numbers, as in the ``secant`` stage).
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ class AscentStage(StageSpec):
     response: str | None = None
     region_half_width: float | dict[str, float] | None = None
     choose: Literal["best", "crossing"] = "best"
+    common_seed: bool = False
 
     @model_validator(mode="after")
     def _check(self) -> AscentStage:
