@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -147,3 +148,65 @@ def test_a_bed_that_slides_before_the_start_angle_gives_nan():
     r = Slide(quick=True, threads=1, start_angle_deg=25.0).run({MU: 0.3}, seed=0)
     assert r.info["status"] == "slid_before_start_angle" and not r.info["slid"]
     assert math.isnan(r["sliding_angle_deg"]) and "lower start_angle_deg" in r.info["warning"]
+
+
+# ---------------------------------------------------------------- checkpoints and resume
+@pytest.fixture(scope="module")
+def checkpointed(tmp_path_factory):
+    out = tmp_path_factory.mktemp("slide-ckpt")
+    r = Slide(quick=True, threads=1, out_dir=str(out), checkpoint_angles_deg=[8.0, 14.0]
+              ).run({MU: 0.3}, seed=0)
+    return out, r
+
+
+def test_checkpoints_do_not_change_the_run(bonded_03, checkpointed):
+    out, r = checkpointed
+    assert r.values() == bonded_03.values()
+    for k, arr in bonded_03.curves.items():
+        np.testing.assert_array_equal(r.curves[k], arr)
+    assert [Path(p).name for p in r.info["checkpoints"]] == [
+        "slide-checkpoint-8deg.npz", "slide-checkpoint-14deg.npz"]
+    assert (out / "slide-checkpoint-14deg.tilt.npz").is_file()
+
+
+def test_a_resumed_tilt_is_the_run_bit_for_bit(checkpointed):
+    out, r = checkpointed
+    res = Slide(quick=True, threads=1).resume(str(out / "slide-checkpoint-14deg.npz"),
+                                              {MU: 0.3})
+    assert res["sliding_angle_deg"] == r["sliding_angle_deg"]
+    for k, arr in r.curves.items():
+        np.testing.assert_array_equal(res.curves[k], arr)
+    assert res.info["resumed_from"]["angle_deg"] == pytest.approx(14.0, abs=0.1)
+    assert res.inputs["resumed_from"].endswith("slide-checkpoint-14deg.npz")
+
+
+def test_a_resumed_tilt_takes_the_parameters_given(checkpointed):
+    """The bed tilted to 8° under μs 0.3, then given μs 0.5: it slides near atan 0.5."""
+    out, r = checkpointed
+    res = Slide(quick=True, threads=1).resume(str(out / "slide-checkpoint-8deg.npz"),
+                                              {MU: 0.5})
+    assert res["sliding_angle_deg"] == pytest.approx(math.degrees(math.atan(0.5)), abs=2.0)
+    assert res["sliding_angle_deg"] > r["sliding_angle_deg"] + 5
+
+
+@pytest.mark.parametrize("kw, word", [
+    ({"checkpoint_angles_deg": [0.0]}, "checkpoint_angles_deg"),
+    ({"checkpoint_angles_deg": [80.0]}, "max_angle_deg=75"),
+    ({"checkpoint_angles_deg": ["10"]}, "checkpoint_angles_deg"),
+])
+def test_bad_checkpoint_angles(kw, word, tmp_path):
+    with pytest.raises(ValueError, match=word):
+        Slide(quick=True, out_dir=str(tmp_path), **kw)
+
+
+def test_checkpoints_need_an_out_dir():
+    with pytest.raises(ValueError, match="needs out_dir"):
+        Slide(quick=True, checkpoint_angles_deg=[10.0])
+
+
+def test_resume_refuses_other_settings_and_other_files(checkpointed, tmp_path):
+    out, _ = checkpointed
+    with pytest.raises(ValueError, match=r"these differ: tilt_rate_deg_s \(run 30.0"):
+        Slide(quick=True, tilt_rate_deg_s=20.0).resume(str(out / "slide-checkpoint-8deg.npz"))
+    with pytest.raises(ValueError, match="not a slide checkpoint"):
+        Slide(quick=True).resume(str(tmp_path / "nothing.npz"))

@@ -51,10 +51,12 @@ tan θ = μ_s(substrate–steel) (tests/experiments/test_slide.py).
 from __future__ import annotations
 
 import copy
+import json
 import math
 import os
 import time
 import warnings
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -238,6 +240,51 @@ def find_sliding_onset(time_s, angle_deg, displacement_m, velocity_m_s, *,
     return out
 
 
+@dataclass
+class _Tilt:
+    """What a tilt carries from step to step (and a checkpoint keeps): the bed's ids and
+    start positions along the plate, the thresholds, the samples so far, the steps."""
+
+    ids0: np.ndarray
+    s0: np.ndarray
+    hinge: np.ndarray
+    d_mean: float
+    t_tilt0: float
+    u_th: float
+    v_th: float
+    every: int
+    first: int = 0
+    slid_early: bool = False
+    steps_total: int = 0
+    steps_done: int = 0
+    status: str = "none"
+    tilt_wall_s: float = 0.0
+    bonds: int = 0
+    build: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+    rec: dict = field(default_factory=lambda: {k: [] for k in (
+        "time_s", "angle_deg", "displacement_m", "velocity_m_s", "particles_on_plate")})
+
+    _ARRAYS = ("ids0", "s0", "hinge")
+
+    def save(self, path: str) -> None:
+        scalars = {k: v for k, v in vars(self).items()
+                   if k not in self._ARRAYS and k != "rec"}
+        arrays = {k: getattr(self, k) for k in self._ARRAYS}
+        arrays.update({f"rec_{k}": np.asarray(v, float) for k, v in self.rec.items()})
+        tmp = path + ".tmp.npz"
+        np.savez(tmp, meta=np.array(json.dumps(scalars, default=str)), **arrays)
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: str) -> _Tilt:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            rec = {k[4:]: z[k].tolist() for k in z.files if k.startswith("rec_")}
+            rec["particles_on_plate"] = [int(n) for n in rec["particles_on_plate"]]
+            return cls(**{k: z[k] for k in cls._ARRAYS}, rec=rec, **meta)
+
+
 @register("slide")
 class Slide(Experiment):
     """Sliding angle of a substrate bed on a tilting steel plate (see module docstring).
@@ -276,6 +323,7 @@ class Slide(Experiment):
                  sample_every_s: float = 0.002, settle_time_s: float | None = None,
                  settle_ke_ratio: float = 1e-5, solid_fraction_guess: float = 0.6,
                  rolling_stick: bool | None = None,
+                 checkpoint_angles_deg: tuple[float, ...] | list[float] = (),
                  use_cache: bool = True, threads: int | None = None, **kw):
         super().__init__(**kw)
         given = {"bed_length_mm": bed_length_mm, "bed_width_mm": bed_width_mm,
@@ -297,6 +345,20 @@ class Slide(Experiment):
         self._use_cache = bool(use_cache)
         self._threads = setting_threads("slide", threads)
         check_output_dir("slide", self.vtk, self.plots, self.out_dir)
+        # an output, not a setting: a run split at its checkpoints is the same bit for bit
+        angles = []
+        for a in checkpoint_angles_deg:
+            if isinstance(a, bool) or not isinstance(a, int | float) or \
+                    not 0 < a < self._cfg.max_angle_deg:
+                raise ValueError(f"slide: checkpoint_angles_deg takes plate angles in (0, "
+                                 f"max_angle_deg={self._cfg.max_angle_deg:g}) degrees, got "
+                                 f"{a!r}")
+            angles.append(float(a))
+        if angles and not self.out_dir:
+            raise ValueError("slide: checkpoint_angles_deg needs out_dir (the folder the "
+                             "checkpoints are written to)")
+        self._checkpoint_angles = sorted(angles)
+        self._checkpoints: list[str] = []
 
     # ---------------------------------------------------------------- geometry
     def _geometry(self) -> dict[str, float]:
@@ -382,69 +444,158 @@ class Slide(Experiment):
         if c.relax_s > 0:
             sim.run(duration=c.relax_s, vtk=vtk, progress=self.progress)
 
-        # tilt
+        tilt = self._start_tilt(sim)
+        tilt.bonds, tilt.build = n_bonds, {"specimen_from_cache": hit,
+                                           "specimen_build_wall_s": build_s,
+                                           "build": build_info}
+        self._tilt(sim, tilt, vtk)
+        return self._result(sim, tilt, pre, vtk)
+
+    # ---------------------------------------------------------------- the tilt
+    def _start_tilt(self, sim: Simulation) -> _Tilt:
+        c = self._cfg
         p = sim.particles
         ids0 = p.ids[p.materials == SUBSTRATE]
         d_mean = float(np.mean(2.0 * p.radii[p.materials == SUBSTRATE]))
         hinge = np.zeros(3)
+        s0 = self._downslope(sim, ids0, sim.walls["plate"], hinge)[0]
+        return _Tilt(ids0=ids0, s0=s0, hinge=hinge, d_mean=d_mean, t_tilt0=sim.time,
+                     u_th=c.displacement_threshold_d * d_mean,
+                     v_th=c.velocity_threshold_mm_s * 1e-3,
+                     every=max(1, int(round(c.sample_every_s / sim.dt))))
+
+    def _sample(self, s: Simulation, t: _Tilt) -> None:
+        plate = s.walls["plate"]
+        u, v, n = self._downslope(s, t.ids0, plate, t.hinge, t.s0)
+        t.rec["time_s"].append(s.time - t.t_tilt0)
+        t.rec["angle_deg"].append(math.degrees(plate.rotation_angle))
+        t.rec["displacement_m"].append(u)
+        t.rec["velocity_m_s"].append(v)
+        t.rec["particles_on_plate"].append(n)
+
+    def _onset(self, t: _Tilt) -> dict[str, Any]:
+        """The criterion on the samples of the tilt at ``tilt_rate_deg_s``."""
+        c = self._cfg
+        found = find_sliding_onset(*(t.rec[k][t.first:] for k in (
+            "time_s", "angle_deg", "displacement_m", "velocity_m_s")),
+            displacement_threshold_m=t.u_th, velocity_threshold_m_s=t.v_th,
+            sustain_s=c.sustain_s)
+        for k in ("onset_index", "detect_index"):
+            found[k] += t.first if found[k] >= 0 else 0
+        return found
+
+    def _done(self, t: _Tilt) -> bool:
+        if len(t.rec["time_s"]) <= t.first or t.rec["particles_on_plate"][-1] == 0:
+            return len(t.rec["time_s"]) > t.first
+        t.status = self._onset(t)["status"]
+        return t.status == "confirmed"
+
+    def _tilt(self, sim: Simulation, t: _Tilt, vtk) -> None:
+        c = self._cfg
         plate = sim.walls["plate"]
-        t_tilt0 = sim.time
-        s0 = self._downslope(sim, ids0, plate, hinge)[0]
         rate = c.tilt_rate_deg_s
-        rec: dict[str, list] = {k: [] for k in ("time_s", "angle_deg", "displacement_m",
-                                                "velocity_m_s", "particles_on_plate")}
-        u_th = c.displacement_threshold_d * d_mean
-        v_th = c.velocity_threshold_mm_s * 1e-3
-        state = {"status": "none"}
-
-        def sample(s: Simulation) -> None:
-            u, v, n = self._downslope(s, ids0, plate, hinge, s0)
-            rec["time_s"].append(s.time - t_tilt0)
-            rec["angle_deg"].append(math.degrees(plate.rotation_angle))
-            rec["displacement_m"].append(u)
-            rec["velocity_m_s"].append(v)
-            rec["particles_on_plate"].append(n)
-
-        first = 0  # the criterion reads the samples of the tilt at tilt_rate_deg_s
-
-        def onset() -> dict[str, Any]:
-            found = find_sliding_onset(*(rec[k][first:] for k in (
-                "time_s", "angle_deg", "displacement_m", "velocity_m_s")),
-                displacement_threshold_m=u_th, velocity_threshold_m_s=v_th,
-                sustain_s=c.sustain_s)
-            for k in ("onset_index", "detect_index"):
-                found[k] += first if found[k] >= 0 else 0
-            return found
-
-        def done(s: Simulation) -> bool:
-            if len(rec["time_s"]) <= first or rec["particles_on_plate"][-1] == 0:
-                return len(rec["time_s"]) > first
-            state["status"] = onset()["status"]
-            return state["status"] == "confirmed"
-
-        every = max(1, int(round(c.sample_every_s / sim.dt)))
-        sample(sim)
+        self._sample(sim, t)
         t_run0 = time.perf_counter()
-        slid_early = False
         if c.start_angle_deg > 0:  # a fast turn to the start angle and a hold there
             fast = c.start_tilt_rate_deg_s
-            sim.set_motion("plate", Rotate([0.0, -1.0, 0.0], hinge, rate_deg_s=fast,
+            sim.set_motion("plate", Rotate([0.0, -1.0, 0.0], t.hinge, rate_deg_s=fast,
                                            start=sim.time,
                                            angle=math.radians(c.start_angle_deg),
                                            every=100))
-            sim.run(duration=c.start_angle_deg / fast + c.start_hold_s, callback=sample,
-                    every=every, vtk=vtk, progress=self.progress)
-            slid_early = rec["displacement_m"][-1] > u_th or rec["particles_on_plate"][-1] == 0
-            first = len(rec["time_s"]) - 1
-        sim.set_motion("plate", Rotate([0.0, -1.0, 0.0], hinge, rate_deg_s=rate, every=1000))
-        if not slid_early:
-            sim.run(duration=(c.max_angle_deg - math.degrees(plate.rotation_angle)) / rate,
-                    callback=sample, every=every, until=done, check_every=every, vtk=vtk,
+            sim.run(duration=c.start_angle_deg / fast + c.start_hold_s,
+                    callback=lambda s: self._sample(s, t), every=t.every, vtk=vtk,
                     progress=self.progress)
-        tilt_wall_s = time.perf_counter() - t_run0
-        curves = {k: np.asarray(v, float) for k, v in rec.items()}
-        found = onset()
-        if slid_early:
+            t.slid_early = (t.rec["displacement_m"][-1] > t.u_th
+                            or t.rec["particles_on_plate"][-1] == 0)
+            t.first = len(t.rec["time_s"]) - 1
+        sim.set_motion("plate", Rotate([0.0, -1.0, 0.0], t.hinge, rate_deg_s=rate, every=1000))
+        if not t.slid_early:
+            t.steps_total = int(round(
+                (c.max_angle_deg - math.degrees(plate.rotation_angle)) / rate / sim.dt))
+            self._continue(sim, t, vtk)
+        t.tilt_wall_s += time.perf_counter() - t_run0
+
+    def _continue(self, sim: Simulation, t: _Tilt, vtk) -> None:
+        """Tilt on until sliding is confirmed or the steps run out, stopping at each
+        checkpoint angle to write a checkpoint (a run split into calls is the same bit
+        for bit: :meth:`Simulation.run`)."""
+        plate = sim.walls["plate"]
+        pending = sorted(a for a in self._checkpoint_angles
+                         if a > math.degrees(plate.rotation_angle))
+        while t.steps_done < t.steps_total:
+            at = pending[0] if pending else math.inf
+            reached = {"done": False}
+
+            def until(s: Simulation, at=at, reached=reached) -> bool:
+                if self._done(t):
+                    reached["done"] = True
+                    return True
+                return math.degrees(s.walls["plate"].rotation_angle) >= at
+
+            n = sim.run(steps=t.steps_total - t.steps_done,
+                        callback=lambda s: self._sample(s, t), every=t.every, until=until,
+                        check_every=t.every, vtk=vtk, progress=self.progress)
+            t.steps_done += n
+            if reached["done"] or n == 0:
+                break
+            if pending and math.degrees(plate.rotation_angle) >= at:
+                self._write_checkpoint(sim, t, at)
+                pending.pop(0)
+
+    def _write_checkpoint(self, sim: Simulation, t: _Tilt, at: float) -> str:
+        stem = os.path.join(self.out_dir, f"slide-checkpoint-{at:g}deg")
+        t.settings = self.settings_record()
+        sim.save(stem + ".npz")
+        t.save(stem + ".tilt.npz")
+        self._checkpoints.append(stem + ".npz")
+        return stem + ".npz"
+
+    def resume(self, checkpoint: str, params: dict[str, float] | None = None) -> Result:
+        """Continue a tilt from a checkpoint written by a run with
+        ``checkpoint_angles_deg`` (``slide-checkpoint-<angle>deg.npz`` in its output
+        folder) to the end of that run, with ``params`` applied on the preset first, as
+        a run applies them before the tilt. With the run's own preset and parameters the
+        result is that run's, bit for bit; with other parameters it is how the same bed,
+        tilted to that angle, goes on under them. The settings must be the run's."""
+        params = dict(params or {})
+        t0 = time.perf_counter()
+        stem = str(checkpoint).removesuffix(".npz")
+        try:
+            t = _Tilt.load(stem + ".tilt.npz")
+        except FileNotFoundError:
+            raise ValueError(f"slide: {checkpoint!r} is not a slide checkpoint (no "
+                             f"{stem}.tilt.npz beside it)") from None
+        mine = self.settings_record()
+        diff = sorted(k for k in set(mine) | set(t.settings) if k != "checkpoint_angles_deg"
+                      and mine.get(k) != t.settings.get(k))
+        if diff:
+            raise ValueError("slide: resume needs the checkpointed run's settings; these "
+                             "differ: " + ", ".join(f"{k} (run {t.settings.get(k)!r}, here "
+                                                    f"{mine.get(k)!r})" for k in diff))
+        sim = Simulation.load(stem + ".npz")
+        sim.threads = self._threads
+        _, pre = run_preset(self.preset, params)
+        set_rolling_stick(sim, self._cfg.rolling_stick)
+        apply_run_parameters(sim, pre)
+        at = float(t.rec["angle_deg"][-1])
+        t_run0 = time.perf_counter()
+        self._continue(sim, t, None)
+        t.tilt_wall_s = time.perf_counter() - t_run0
+        result = self._result(sim, t, pre, None)
+        result.info["resumed_from"] = {"checkpoint": str(checkpoint), "angle_deg": at}
+        self.check_result(result)
+        result.wall_time_s = time.perf_counter() - t0
+        result.inputs = {"params": params, "settings": mine,
+                         "resumed_from": str(checkpoint)}
+        if self.out_dir:
+            result.save(self.out_dir)
+        return result
+
+    def _result(self, sim: Simulation, t: _Tilt, pre: dict, vtk) -> Result:
+        c = self._cfg
+        curves = {k: np.asarray(v, float) for k, v in t.rec.items()}
+        found = self._onset(t)
+        if t.slid_early:
             found["status"] = "slid_before_start_angle"
         angle = found["onset_angle_deg"] if found["status"] == "confirmed" else math.nan
         mu = float(interactions_from(pre)[(SUBSTRATE, STEEL)].static_friction) \
@@ -453,23 +604,25 @@ class Slide(Experiment):
             "status": found["status"], "slid": found["status"] == "confirmed",
             "onset_index": found["onset_index"], "detect_index": found["detect_index"],
             "onset_time_s": found["onset_time_s"],
-            "mean_diameter_m": d_mean, "displacement_threshold_m": u_th,
-            "velocity_threshold_m_s": v_th, "particles": int(len(ids0)), "bonds": n_bonds,
-            "bonds_broken": int(sim.bonds.n_broken) if n_bonds else 0,
-            "dt_s": sim.dt, "specimen_from_cache": hit, "specimen_build_wall_s": build_s,
-            "tilt_wall_s": tilt_wall_s, "simulated_tilt_s": float(curves["time_s"][-1]),
-            "build": build_info,
+            "mean_diameter_m": t.d_mean, "displacement_threshold_m": t.u_th,
+            "velocity_threshold_m_s": t.v_th, "particles": int(len(t.ids0)),
+            "bonds": t.bonds,
+            "bonds_broken": int(sim.bonds.n_broken) if t.bonds else 0,
+            "dt_s": sim.dt, **t.build,
+            "tilt_wall_s": t.tilt_wall_s, "simulated_tilt_s": float(curves["time_s"][-1]),
             "atan_static_friction_deg": math.degrees(math.atan(mu)),
             "criterion": (f"u > {c.displacement_threshold_d:g} mean diameters "
-                          f"({u_th * 1e3:.3g} mm) and v > {c.velocity_threshold_mm_s:g} mm/s, "
-                          f"v staying above it for {c.sustain_s:g} s; angle at the start of "
-                          "that run of v > threshold"),
+                          f"({t.u_th * 1e3:.3g} mm) and v > {c.velocity_threshold_mm_s:g} "
+                          f"mm/s, v staying above it for {c.sustain_s:g} s; angle at the "
+                          "start of that run of v > threshold"),
         }
         if c.start_angle_deg > 0:
-            info["start_angle_deg"] = float(curves["angle_deg"][first])
-        if slid_early:
+            info["start_angle_deg"] = float(curves["angle_deg"][t.first])
+        if self._checkpoints:
+            info["checkpoints"] = list(self._checkpoints)
+        if t.slid_early:
             info["warning"] = (f"the bed moved {curves['displacement_m'][-1] * 1e3:.3g} mm "
-                               f"(more than {u_th * 1e3:.3g} mm) during the turn to "
+                               f"(more than {t.u_th * 1e3:.3g} mm) during the turn to "
                                f"start_angle_deg={c.start_angle_deg:g}°: sliding_angle_deg is "
                                "NaN; lower start_angle_deg")
         elif found["status"] != "confirmed":
