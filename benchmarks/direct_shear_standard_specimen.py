@@ -32,7 +32,7 @@ hold = info.get("preparation_hold", {})
 print(json.dumps({
     "case": "standard direct-shear specimen, the plan's shear block, common seed",
     "seed": seed, "from_cache": hit, "wall_s": round(time.perf_counter() - t, 1),
-    "spheres": int(sim.n_particles if hasattr(sim, "n_particles") else len(sim.particles.radii)),
+    "spheres": len(sim.particles.radii),
     "dt_s": info.get("dt_s"), "fill": {k: v for k, v in info.get("fill", {}).items()
                                        if isinstance(v, (int, float, str, bool))},
     "preparation_hold": {k: v for k, v in hold.items() if isinstance(v, (int, float, str, bool))},
