@@ -8,7 +8,7 @@ import pytest
 from plugdem.calibration import PlanError
 from plugdem.experiments.standin import StandIn
 
-from .test_stages import plan, run, stage
+from .test_stages import plan, run, seeds, stage
 
 
 def _block(stages, factors=("x.c",), responses=(("y2", 23.0),), noise=0.0):
@@ -164,17 +164,13 @@ def test_common_seed_runs_every_point_on_one_seed_and_verify_on_fresh_ones(tmp_p
     """Common random numbers: with noise, every secant point shares one seed (the
     stand-in's noise is then the same offset at every point, so the slope is exact);
     the verify replicates each get their own."""
-    from plugdem.runner import Store
-
     p = plan([_block([{"type": "secant", "tolerance_percent": 0.01, "max_runs": 8,
                        "common_seed": True},
                       {"type": "verify", "replicates": 2, "tolerance_percent": 2}],
                      noise=0.05)])
     result = run(p, tmp_path)
     assert result.exit_code == 0, result.message
-    with Store.in_folder(tmp_path / "out") as store:
-        secant = [r.seed for r in store.runs() if r.stage == "secant"]
-        verify = [r.seed for r in store.runs() if r.stage == "verify"]
+    secant, verify = seeds(tmp_path, "secant"), seeds(tmp_path, "verify")
     assert len(secant) >= 3 and len(set(secant)) == 1
     assert len(set(verify)) == 2 and secant[0] not in verify
     # the same draw at every point: y2 + offset = 23 is solved as if noise-free

@@ -22,6 +22,12 @@ def run(p, tmp_path, **kw):
     return Campaign(p, tmp_path / "out", SerialExecutor(), **kw).run()
 
 
+def seeds(tmp_path, stage_name):
+    """The seeds of a stage's runs, in the store's order."""
+    with Store.in_folder(tmp_path / "out") as store:
+        return [r.seed for r in store.runs() if r.stage == stage_name]
+
+
 def stage(tmp_path, block, name):
     with Store.in_folder(tmp_path / "out") as store:
         return store.stage(block, name)
@@ -64,9 +70,7 @@ def test_an_explicit_path_on_a_common_seed(tmp_path):
                    {"type": "verify", "replicates": 2, "tolerance_spreads": 3}]}
     result = run(plan([block]), tmp_path)
     assert result.exit_code == 0, result.message
-    with Store.in_folder(tmp_path / "out") as store:
-        path = [r.seed for r in store.runs() if r.stage == "ascent"]
-        verify = [r.seed for r in store.runs() if r.stage == "verify"]
+    path, verify = seeds(tmp_path, "ascent"), seeds(tmp_path, "verify")
     assert len(path) >= 2 and len(set(path)) == 1
     assert len(set(verify)) == 2 and path[0] not in verify
     block["stages"][1]["common_seed"] = True

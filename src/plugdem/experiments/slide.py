@@ -257,7 +257,6 @@ class _Tilt:
     slid_early: bool = False
     steps_total: int = 0
     steps_done: int = 0
-    status: str = "none"
     tilt_wall_s: float = 0.0
     bonds: int = 0
     build: dict = field(default_factory=dict)
@@ -487,8 +486,7 @@ class Slide(Experiment):
     def _done(self, t: _Tilt) -> bool:
         if len(t.rec["time_s"]) <= t.first or t.rec["particles_on_plate"][-1] == 0:
             return len(t.rec["time_s"]) > t.first
-        t.status = self._onset(t)["status"]
-        return t.status == "confirmed"
+        return self._onset(t)["status"] == "confirmed"
 
     def _tilt(self, sim: Simulation, t: _Tilt, vtk) -> None:
         c = self._cfg
