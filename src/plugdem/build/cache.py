@@ -7,6 +7,10 @@ saving it the first time. Calibration runs thus reuse one packing for every desi
 point instead of rebuilding it.
 
 Location: ``$PLUGDEM_CACHE/specimens`` (default ``~/.cache/plugdem/specimens``).
+
+Concurrent callers (a campaign's workers, which share a common-seed specimen) build a
+missing specimen once: the build runs under a file lock (``filelock``) on its key, and a
+caller that waited for the lock loads what the first one saved.
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ import json
 import os
 from collections.abc import Callable
 from pathlib import Path
+
+from filelock import FileLock
 
 import plugdem
 from plugdem.engine.simulation import Simulation
@@ -51,18 +57,36 @@ def cached(builder: str, settings: dict, seed: int,
     key = specimen_key(builder, settings, seed)
     path = cache_root() / f"{builder}-{key}.npz"
     info_path = path.with_suffix(".json")
-    if use_cache and path.exists() and info_path.exists():
-        try:
-            return Simulation.load(path), json.loads(info_path.read_text()), True
-        except (ValueError, OSError):
-            pass  # unreadable: rebuild
-    sim, info = build()
-    if use_cache:
+    if not use_cache:
+        return _round_trip(*build())
+    hit = _load(path, info_path)
+    if hit is not None:
+        return (*hit, True)
+    # one builder per key: whoever waited for the lock finds the specimen saved
+    with FileLock(str(path.with_suffix(".lock"))):
+        hit = _load(path, info_path)
+        if hit is not None:
+            return (*hit, True)
+        sim, info = build()
         sim.save(path)
         tmp = info_path.with_name(f".{info_path.name}.tmp")
         tmp.write_text(json.dumps(info, default=str))
         os.replace(tmp, info_path)
         return Simulation.load(path), info, False
+
+
+def _load(path: Path, info_path: Path) -> tuple[Simulation, dict] | None:
+    """The cached specimen, or None where it is missing or unreadable (then rebuilt).
+    The info file is written after the checkpoint: where it exists, so does the latter."""
+    if not (path.exists() and info_path.exists()):
+        return None
+    try:
+        return Simulation.load(path), json.loads(info_path.read_text())
+    except (ValueError, OSError):
+        return None
+
+
+def _round_trip(sim: Simulation, info: dict) -> tuple[Simulation, dict, bool]:
     # not kept: the same round trip through a scratch checkpoint
     scratch = cache_root() / f".roundtrip-{os.getpid()}-{id(sim)}.npz"
     sim.save(scratch)
