@@ -197,3 +197,44 @@ def test_from_store_needs_a_campaign(tmp_path):
                                      str(tmp_path / "none"), "--from-store"])
     assert res.exit_code == 2
     assert "--from-store" in res.output and "holds no campaign store" in res.output
+
+
+@pytest.fixture(scope="module")
+def parallel_campaign(tmp_path_factory):
+    out = tmp_path_factory.mktemp("standin-parallel") / "campaign"
+    res = CliRunner().invoke(cli(), ["calibrate", "--example", "standin", "--out", str(out),
+                                     "--workers", "2", "--threads", "1", "--parallel-blocks",
+                                     "--json", "--no-report"])
+    assert res.exit_code == 0, res.output
+    return out, json.loads(res.stdout)
+
+
+def test_parallel_blocks_conclude_what_the_sequential_campaign_does(campaign,
+                                                                    parallel_campaign):
+    """Blocks started as soon as the blocks they use are done (the stand-in's posterior
+    uses only angle, so it runs beside slide and check): the same runs, stages,
+    calibrated set and preset as block by block in one process."""
+    (seq, seq_doc), (par, par_doc) = campaign, parallel_campaign
+    assert store_snapshot(par) == store_snapshot(seq)
+    assert par_doc["calibrated"] == seq_doc["calibrated"]
+    assert [b["status"] for b in par_doc["blocks"]] == ["done"] * 4
+    assert (par / "calibrated_preset.toml").read_text().split("[calibration]")[0] == \
+        (seq / "calibrated_preset.toml").read_text().split("[calibration]")[0]
+    with Store.in_folder(par) as store:
+        stages = store.stages()
+    start = {s["block"]: s["started_at"] for s in stages if s["stage_index"] == 0}
+    end = {b: max(s["finished_at"] for s in stages if s["block"] == b) for b in start}
+    assert start["posterior"] < end["slide"]  # posterior did not wait for slide
+    assert start["slide"] >= end["angle"] and start["check"] >= end["slide"]
+
+
+def test_parallel_blocks_need_workers_to_change_anything(tmp_path):
+    """With one worker (or --workers 0) the flag runs the blocks one after another."""
+    from plugdem.calibration import Campaign, load_plan
+    from plugdem.runner import SerialExecutor
+
+    c = Campaign(load_plan(example_plans()["standin"]), tmp_path / "c", SerialExecutor(),
+                 parallel_blocks=True)
+    assert not c.executor.concurrent
+    assert c.depends_on(c.plan.block("posterior")) == ["angle"]
+    assert c.depends_on(c.plan.block("check")) == ["angle", "slide"]  # use_calibrated all

@@ -12,10 +12,12 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from plugdem.runner import Store
 from plugdem.runner.lock import is_locked
 
-from .conftest import angle_plan
+from .conftest import PRESET, angle_plan, write_plan
 
 
 def _children(pid: int) -> list[int]:
@@ -62,15 +64,38 @@ def _running_runs(db: Path) -> int:
         return 0
 
 
-def _start(tmp_path: Path) -> tuple[subprocess.Popen, list[int], Path]:
-    """A coordinator with a pool of 2 workers, each inside a run that sleeps 60 s."""
-    plan = angle_plan(tmp_path, sleep=60.0)
+# two independent blocks of one check run each: with --parallel-blocks one run each
+TWO_CHECKS = """
+name = "two-checks"
+preset = "{preset}"
+seed = 3
+""" + "".join(f"""
+[[calibration]]
+name = "{name}"
+experiment = "standin"
+settings = {{{{ noise = 0.05, sleep_s = 60.0 }}}}
+
+[[calibration.stages]]
+type = "check"
+expect = {{{{ y1 = [0.0, 100.0] }}}}
+""" for name in ("first", "second"))
+
+
+def _start(tmp_path: Path, *, parallel: bool = False
+           ) -> tuple[subprocess.Popen, list[int], Path]:
+    """A coordinator with a pool of 2 workers, each inside a run that sleeps 60 s (two
+    runs of one block, or with ``parallel`` one run of each of two blocks)."""
+    if parallel:
+        plan = write_plan(tmp_path, TWO_CHECKS.format(preset=PRESET))
+    else:
+        plan = angle_plan(tmp_path, sleep=60.0)
     out = tmp_path / "out"
     # stderr to a file: a pipe would stay open as long as any worker lives
     with open(tmp_path / "stderr.txt", "w") as err:
         proc = subprocess.Popen(
             [sys.executable, "-m", "plugdem.cli", "calibrate", str(plan), "--out",
-             str(out), "--workers", "2", "--no-report"], stdout=subprocess.DEVNULL,
+             str(out), "--workers", "2", "--no-report",
+             *(["--parallel-blocks"] if parallel else [])], stdout=subprocess.DEVNULL,
             stderr=err, start_new_session=True)
     deadline = time.monotonic() + 90
     workers: list[int] = []
@@ -106,8 +131,9 @@ def _gone_within(pids: list[int], seconds: float) -> list[int]:
     return [p for p in pids if _alive(p)]
 
 
-def test_workers_die_with_a_killed_coordinator(tmp_path):
-    proc, workers, _ = _start(tmp_path)
+@pytest.mark.parametrize("parallel", [False, True], ids=["blocks-in-turn", "parallel-blocks"])
+def test_workers_die_with_a_killed_coordinator(tmp_path, parallel):
+    proc, workers, _ = _start(tmp_path, parallel=parallel)
     others = [p for p in _children(proc.pid) if p not in workers]  # resource tracker
     try:
         os.kill(proc.pid, signal.SIGKILL)
@@ -117,8 +143,9 @@ def test_workers_die_with_a_killed_coordinator(tmp_path):
         _cleanup(proc, workers + others)
 
 
-def test_sigterm_stops_the_pool_and_leaves_the_runs_for_resume(tmp_path):
-    proc, workers, out = _start(tmp_path)
+@pytest.mark.parametrize("parallel", [False, True], ids=["blocks-in-turn", "parallel-blocks"])
+def test_sigterm_stops_the_pool_and_leaves_the_runs_for_resume(tmp_path, parallel):
+    proc, workers, out = _start(tmp_path, parallel=parallel)
     try:
         t0 = time.monotonic()
         os.kill(proc.pid, signal.SIGTERM)
@@ -139,3 +166,6 @@ def test_sigterm_stops_the_pool_and_leaves_the_runs_for_resume(tmp_path):
     assert not [r for r in runs if r.status == "running"]
     stopped = [r for r in runs if r.status == "pending"]
     assert stopped and all("interrupted (SIGTERM)" in r.error for r in stopped)
+    if parallel:  # both blocks were in flight, and neither recorded a failure
+        assert sorted(r.block for r in stopped) == ["first", "second"]
+        assert not [r for r in runs if r.status == "failed"]

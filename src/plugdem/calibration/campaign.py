@@ -15,6 +15,18 @@ With ``from_store`` (``plugdem calibrate --from-store``) nothing is run: the sta
 conclude what the stored runs allow and the campaign stops at the first that needs a
 new run.
 
+With ``parallel_blocks`` (``plugdem calibrate --parallel-blocks``) and an executor of
+several workers, a block starts as soon as the blocks it depends on are done (those in
+its ``use_calibrated``; every earlier block for ``use_calibrated = "all"`` or a
+``joint`` stage), so that independent blocks share the workers: a verify stage's one
+run no longer leaves the other workers idle. Each block runs in a thread of the
+coordinator, but only one of them at a time does anything but wait for its runs (one
+coordinator lock, released only while a thread waits for an executor), so the store,
+the reporter and the campaign's state see one writer. What a block concludes depends
+only on its runs, and its runs only on the blocks it depends on: the stages, the
+calibrated set and the presets are those of the sequential campaign, whatever the order
+in which the runs finish (tested).
+
 Every run's parameters are, in increasing priority: the plan's ``[fixed]``, the
 calibrated values of the blocks named in ``use_calibrated``, the block's ``fixed``,
 the held values of inactive factors, and the design point itself.
@@ -28,7 +40,9 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -85,7 +99,11 @@ class Reporter:
 
     def runs_planned(self, block: str, stage: str, n: int) -> None: ...
 
-    def run_recorded(self, record: RunRecord, executed: bool) -> None: ...
+    def run_recorded(self, record: RunRecord, executed: bool, block: str = "",
+                     stage: str = "") -> None:
+        """A run of stage ``block``/``stage`` finished now (``executed``) or was
+        found in the store (the record's own block and stage are where the run was
+        first asked for)."""
 
     def stage_finished(self, block: str, stage: str, status: str, line: str) -> None: ...
 
@@ -154,6 +172,7 @@ class _Context:
         self.quick = campaign.quick
         self.outputs: dict[str, st.StageOutput] = {}
         self.base = campaign.base_params(block)
+        self.outcome = BlockOutcome(block.label, block.experiment)  # this block's so far
         self._failures: dict[str, list[RunRecord]] = {}
 
     def params(self, hold: dict[str, float], values: dict[str, float]) -> dict[str, float]:
@@ -167,7 +186,7 @@ class _Context:
         """Parameters another (earlier) block's runs used, plus its calibrated values."""
         block = self.plan.block(label)
         out = dict(self.campaign.base_params(block))
-        done = (self.campaign.current if label == self.block.label
+        done = (self.outcome if label == self.block.label
                 else self.campaign.block_results[label])
         out.update({p: c.value for p, c in done.calibrated.items()})
         return out
@@ -176,10 +195,10 @@ class _Context:
         return self.campaign.configs[label]
 
     def calibrated_value(self, param: str) -> float | None:
-        cur = self.campaign.current.calibrated.get(param)
+        cur = self.outcome.calibrated.get(param)
         if cur is not None:
             return cur.value
-        for b in reversed(self.campaign.blocks_done):
+        for b in reversed(self.campaign.done_before(self.block_index)):
             if param in b.calibrated:
                 return b.calibrated[param].value
         v = self.base.get(param)
@@ -220,7 +239,8 @@ class _Context:
                 else self.seed(stage.label, point)))
         rep = self.campaign.reporter
         rep.runs_planned(self.block.label, stage.label, len(planned))
-        records = self.campaign.runner.run(planned, rep.run_recorded)
+        records = self.campaign.runner.run(planned, lambda rec, executed: rep.run_recorded(
+            rec, executed, block=self.block.label, stage=stage.label))
         seen = self._failures.setdefault(stage.label, [])
         seen += records
         self._check_policy(stage, seen)
@@ -252,7 +272,8 @@ class Campaign:
 
     def __init__(self, plan: Plan, out_dir: str | Path, executor: Executor | None = None,
                  *, quick: bool = False, resume: bool = False, retry_failed: bool = False,
-                 reporter: Reporter | None = None, from_store: bool = False):
+                 reporter: Reporter | None = None, from_store: bool = False,
+                 parallel_blocks: bool = False):
         self.plan = plan
         self.out_dir = Path(out_dir)
         self.executor = executor or SerialExecutor()
@@ -264,7 +285,11 @@ class Campaign:
         self.configs: dict[str, ExperimentConfig] = {}
         self.block_results: dict[str, BlockOutcome] = {}
         self.blocks_done: list[BlockOutcome] = []
-        self.current: BlockOutcome = BlockOutcome("", "")
+        self.parallel_blocks = parallel_blocks
+        # parallel blocks: one block thread at a time holds it, except while it waits
+        # for runs; the coordinator waits on its condition for blocks to finish
+        self._turn = threading.Condition(threading.Lock())
+        self._stopping = False
         self.preset: dict[str, Any] = {}
         self.store: Store | None = None
         self.runner: Runner | None = None
@@ -281,6 +306,21 @@ class Campaign:
                 out.update({p: c.value for p, c in res.calibrated.items()})
         out.update(block.fixed)
         return {k: float(v) for k, v in out.items()}
+
+    def depends_on(self, block: CalibrationBlock) -> list[str]:
+        """The blocks that must be done before ``block`` starts: those whose calibrated
+        values its runs use (``use_calibrated``), and every earlier block where it uses
+        them all or has a ``joint`` stage (which reads the other blocks' values)."""
+        earlier = [b.label for b in self.plan.calibration[: self.plan.calibration.index(block)]]
+        if block.use_calibrated == "all" or any(s.type == "joint" for s in block.stages):
+            return earlier
+        return [b for b in earlier if b in block.use_calibrated]
+
+    def done_before(self, block_index: int) -> list[BlockOutcome]:
+        """The finished blocks before ``block_index`` in the plan, in plan order."""
+        order = {b.label: i for i, b in enumerate(self.plan.calibration)}
+        return sorted((o for o in self.blocks_done if order[o.label] < block_index),
+                      key=lambda o: order[o.label])
 
     def prepare(self) -> None:
         """Resolve the preset and experiment configurations; check parameter names.
@@ -451,19 +491,26 @@ class Campaign:
         self.store = self._open_store()
         if self.plan.text:
             (self.out_dir / "plan.toml").write_text(self.plan.text)
+        parallel = (self.parallel_blocks and not self.from_store
+                    and self.executor.concurrent and len(self.plan.calibration) > 1)
         self.runner = Runner(self.store, self.executor, self.out_dir,
-                             retry_failed=self.retry_failed, stored_only=self.from_store)
+                             retry_failed=self.retry_failed, stored_only=self.from_store,
+                             waiting=self._waiting if parallel else None)
         self.reporter.campaign_started(self)
         exit_code, message = 0, ""
-        outcomes: list[BlockOutcome] = []
-        for bi, block in enumerate(self.plan.calibration):
-            outcome = self._run_block(bi, block)
-            outcomes.append(outcome)
-            if outcome.status != "done":
-                exit_code, message = 1, outcome.message
-                break
-        for block in self.plan.calibration[len(outcomes):]:
-            outcomes.append(BlockOutcome(block.label, block.experiment))
+        if parallel:
+            outcomes = self._run_blocks_in_parallel()
+        else:
+            outcomes = []
+            for bi, block in enumerate(self.plan.calibration):
+                outcomes.append(self._run_block(bi, block))
+                if outcomes[-1].status != "done":
+                    break
+            for block in self.plan.calibration[len(outcomes):]:
+                outcomes.append(BlockOutcome(block.label, block.experiment))
+        stopped = next((o for o in outcomes if o.status in ("stopped", "failed")), None)
+        if stopped is not None:
+            exit_code, message = 1, stopped.message
         calibrated: dict[str, CalibratedValue] = {}
         for o in outcomes:
             calibrated.update(o.calibrated)
@@ -490,10 +537,87 @@ class Campaign:
         self.store.close()
         return result
 
+    # ---- blocks in parallel -----------------------------------------------------------
+    @contextmanager
+    def _waiting(self) -> Iterator[None]:
+        """Around a block thread's wait for its executor: the coordinator lock is let go
+        and taken back; a campaign told to stop meanwhile ends the thread here, before it
+        records anything (the runs in flight go back to pending)."""
+        self._turn.release()
+        try:
+            yield
+        finally:
+            self._turn.acquire()
+            if self._stopping:
+                raise _BlockStopped
+
+    def _run_blocks_in_parallel(self) -> list[BlockOutcome]:
+        """Start every block whose dependencies are done, each in its own thread, until
+        all are done or one did not conclude (then no new block starts and the running
+        ones finish); a signal stops them all (their runs in flight go back to pending).
+        """
+        blocks = self.plan.calibration
+        deps = {b.label: self.depends_on(b) for b in blocks}
+        self.executor.threaded()
+        results: dict[str, BlockOutcome] = {}
+        errors: list[BaseException] = []
+        threads: dict[str, threading.Thread] = {}
+        ended: set[str] = set()
+
+        def work(bi: int, block: CalibrationBlock) -> None:
+            with self._turn:
+                try:
+                    results[block.label] = self._run_block(bi, block)
+                except _BlockStopped:
+                    pass
+                except BaseException as exc:  # noqa: BLE001 - re-raised by the coordinator
+                    errors.append(exc)
+                finally:
+                    ended.add(block.label)
+                    self._turn.notify_all()
+
+        with self._turn:
+            try:
+                while True:
+                    halted = errors or any(o.status != "done" for o in results.values())
+                    if not halted:
+                        for bi, block in enumerate(blocks):
+                            if block.label not in threads and all(
+                                    results.get(d) is not None and results[d].status == "done"
+                                    for d in deps[block.label]):
+                                threads[block.label] = threading.Thread(
+                                    target=work, args=(bi, block), daemon=True,
+                                    name=f"plugdem-block-{block.label}")
+                                threads[block.label].start()
+                    running = [lb for lb in threads if lb not in ended]
+                    if not running and (halted or len(threads) == len(blocks)
+                                        or not self._startable(threads, results, deps)):
+                        break
+                    self._turn.wait(timeout=0.5)
+            except BaseException:
+                # interrupted: no thread records anything from now on
+                self._stopping = True
+                self.executor.abort()
+                raise
+            finally:
+                if self._stopping:
+                    self._turn.release()
+                    for t in threads.values():
+                        t.join(timeout=30)
+                    self._turn.acquire()
+        if errors:
+            raise errors[0]
+        return [results.get(b.label) or BlockOutcome(b.label, b.experiment) for b in blocks]
+
+    @staticmethod
+    def _startable(threads, results, deps) -> bool:
+        """Whether a block not yet started could still start (its dependencies done)."""
+        done = {lb for lb, o in results.items() if o.status == "done"}
+        return any(lb not in threads and set(d) <= done for lb, d in deps.items())
+
     def _run_block(self, bi: int, block: CalibrationBlock) -> BlockOutcome:
-        outcome = BlockOutcome(block.label, block.experiment)
-        self.current = outcome
         ctx = _Context(self, bi, block)
+        outcome = ctx.outcome
         hold: dict[str, float] = {}
         point: dict[str, float] | None = None
         point_stage, point_method, hold_stage = "", "", ""
@@ -568,17 +692,18 @@ class Campaign:
         """``partial_preset.toml`` and the store's ``calibrated`` table: the values of
         the blocks finished so far (see the module docstring)."""
         calibrated: dict[str, CalibratedValue] = {}
-        for o in self.blocks_done:
+        done_blocks = self.done_before(len(self.plan.calibration))  # in plan order
+        for o in done_blocks:
             calibrated.update(o.calibrated)
         self.store.set_calibrated([(c.param, c.value, c.block, c.stage, c.method)
                                    for c in calibrated.values()])
-        done = [o.label for o in self.blocks_done]
+        done = [o.label for o in done_blocks]
         extra = {"complete": False, "blocks_done": done,
                  "blocks_to_run": [b.label for b in self.plan.calibration
                                    if b.label not in done]}
         # a full preset from an earlier go (another plan, perhaps) is no longer the state
         (self.out_dir / PRESET_NAME).unlink(missing_ok=True)
-        return self._write_preset(calibrated, self.blocks_done, PARTIAL_PRESET_NAME, extra)
+        return self._write_preset(calibrated, done_blocks, PARTIAL_PRESET_NAME, extra)
 
     def _dispatch(self, stage, ctx, hold, point) -> st.StageOutput:
         return st.stage_type(stage.type).run(stage, ctx, hold, point)
@@ -659,6 +784,10 @@ class Campaign:
             comment += ("\nPARTIAL: the blocks " + ", ".join(extra["blocks_to_run"])
                         + " have not run; their parameters are the base preset's.")
         return write_toml(self.out_dir / name, data, comment)
+
+
+class _BlockStopped(BaseException):
+    """Ends a block thread of a campaign told to stop (see :meth:`Campaign._waiting`)."""
 
 
 def _relative(path: str, base: Path) -> str:

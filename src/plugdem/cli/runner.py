@@ -43,7 +43,8 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
 
 
 class RichReporter:
-    """Progress bars per stage (on a terminal) and one line per finished stage."""
+    """Progress bars per stage (on a terminal) and one line per finished stage. Stages
+    of blocks that run in parallel (``--parallel-blocks``) have a bar each."""
 
     def __init__(self, console: Console):
         self.console = console
@@ -51,8 +52,8 @@ class RichReporter:
             TextColumn("{task.description:<28}"), BarColumn(), MofNCompleteColumn(),
             TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=console,
             transient=True, disable=not console.is_terminal)
-        self.task: TaskID | None = None
-        self.counts = {"new": 0, "stored": 0, "failed": 0}
+        # (block, stage) → its bar and its run counts
+        self.stages: dict[tuple[str, str], tuple[TaskID, dict[str, int]]] = {}
 
     def campaign_started(self, campaign) -> None:
         self.console.print(f"campaign {campaign.plan.name!r} → {campaign.out_dir} "
@@ -61,34 +62,39 @@ class RichReporter:
         self.progress.start()
 
     def stage_started(self, block: str, stage: str, type_: str) -> None:
-        self.counts = {"new": 0, "stored": 0, "failed": 0}
         label = f"{block}/{stage}" if stage == type_ else f"{block}/{stage} ({type_})"
-        self.task = self.progress.add_task(label, total=0, info="")
+        task = self.progress.add_task(label, total=0, info="")
+        self.stages[block, stage] = (task, {"new": 0, "stored": 0, "failed": 0})
 
     def runs_planned(self, block: str, stage: str, n: int) -> None:
-        if self.task is not None:
-            task = self.progress.tasks[-1]
-            self.progress.update(self.task, total=(task.total or 0) + n)
+        if (block, stage) in self.stages:
+            task, _ = self.stages[block, stage]
+            total = self.progress.tasks[self.progress.task_ids.index(task)].total
+            self.progress.update(task, total=(total or 0) + n)
 
-    def run_recorded(self, record, executed: bool) -> None:
-        self.counts["new" if executed else "stored"] += 1
-        self.counts["failed"] += record.status == "failed"
-        if self.task is not None:
-            self.progress.update(self.task, advance=1, info=self._info())
+    def run_recorded(self, record, executed: bool, block: str = "", stage: str = "") -> None:
+        entry = self.stages.get((block or record.block, stage or record.stage))
+        if entry is None:
+            return
+        task, counts = entry
+        counts["new" if executed else "stored"] += 1
+        counts["failed"] += record.status == "failed"
+        self.progress.update(task, advance=1, info=self._info(counts))
 
-    def _info(self) -> str:
-        c = self.counts
+    @staticmethod
+    def _info(c: dict[str, int]) -> str:
         parts = [f"{c['new']} new"] + ([f"{c['stored']} from the store"] if c["stored"] else [])
         if c["failed"]:
             parts.append(f"{c['failed']} failed")
         return ", ".join(parts)
 
     def stage_finished(self, block: str, stage: str, status: str, line: str) -> None:
-        if self.task is not None:
-            self.progress.remove_task(self.task)
-            self.task = None
-        n = self.counts["new"] + self.counts["stored"]
-        runs = f"{n} run{'s' if n != 1 else ''} ({self._info()})" if n else "no runs"
+        task, counts = self.stages.pop((block, stage), (None, {"new": 0, "stored": 0,
+                                                             "failed": 0}))
+        if task is not None:
+            self.progress.remove_task(task)
+        n = counts["new"] + counts["stored"]
+        runs = f"{n} run{'s' if n != 1 else ''} ({self._info(counts)})" if n else "no runs"
         mark = {"done": "✓", "stopped": "✗", "failed": "✗"}.get(status, "?")
         self.console.print(f"{mark} {block}/{stage}: {runs}; {line}", soft_wrap=True)
 
@@ -194,6 +200,10 @@ def calibrate(
         "--from-store", help="Run nothing: conclude what the stored runs allow (fits, "
         "optimum, verification, partial_preset.toml, the report) and stop at the first "
         "stage that needs a new run. Needs an existing campaign in --out.")] = False,
+    parallel_blocks: Annotated[bool, typer.Option(
+        "--parallel-blocks", help="Start each block as soon as the blocks it uses "
+        "(use_calibrated) are done, so that independent blocks share the workers; the "
+        "results are those of the block-by-block campaign. Needs several workers.")] = False,
     quick: Annotated[bool, typer.Option(
         "--quick", help="Experiments' quick configuration, the blocks' [calibration.quick] "
         "settings and their quick_* keys (smaller designs, fewer factors): an end-to-end "
@@ -244,7 +254,8 @@ def calibrate(
     executor = _executor(workers, threads, scheduler)
     reporter = RichReporter(console)
     campaign = Campaign(plan, out, executor, quick=quick, resume=resume,
-                        retry_failed=retry_failed, reporter=reporter, from_store=from_store)
+                        retry_failed=retry_failed, reporter=reporter, from_store=from_store,
+                        parallel_blocks=parallel_blocks)
     try:
         with interrupt_on_signals():  # SIGTERM/SIGINT: stop the pool, keep the store
             result = campaign.run()

@@ -186,6 +186,9 @@ class Executor:
     """Interface: ``map_unordered(specs)`` yields a RunOutcome per spec; ``close()``."""
 
     name = "executor"
+    #: whether runs submitted from several threads at once run side by side (a campaign
+    #: runs independent blocks in parallel only then)
+    concurrent = False
 
     def map_unordered(self, specs: Iterable[RunSpec]) -> Iterator[RunOutcome]:
         raise NotImplementedError
@@ -200,6 +203,9 @@ class Executor:
         """Stop at once, without waiting for runs in flight (the coordinator was
         interrupted). By default the same as :meth:`close`."""
         self.close()
+
+    def threaded(self) -> None:
+        """Runs will be submitted from several threads (a campaign's parallel blocks)."""
 
     def __enter__(self):
         return self
@@ -317,12 +323,16 @@ def interrupt_on_signals(signums: Iterable[int] = (signal.SIGTERM, signal.SIGINT
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-def _die_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
+def _die_with_parent(parent_pid: int, poll_s: float = 1.0, *,
+                     death_signal: bool = True) -> None:
     """Make this worker end when its coordinator ends, however it ends (``SIGKILL``
     included): on Linux the kernel sends ``SIGKILL`` at the parent's death
     (``PR_SET_PDEATHSIG``); everywhere a daemon thread exits the process when the
-    parent pid changes (the worker was re-parented), within ``poll_s``."""
-    if sys.platform.startswith("linux"):
+    parent pid changes (the worker was re-parented), within ``poll_s``. The kernel's
+    signal comes when the parent *thread* that spawned the worker ends: a pool whose
+    workers may be spawned by short-lived threads (a campaign's parallel blocks) goes
+    without it (``death_signal=False``), on the watchdog alone."""
+    if death_signal and sys.platform.startswith("linux"):
         try:
             import ctypes
 
@@ -342,9 +352,10 @@ def _die_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
     threading.Thread(target=watch, name="plugdem-parent-watch", daemon=True).start()
 
 
-def _init_worker(threads: int, parent_pid: int | None = None) -> None:
+def _init_worker(threads: int, parent_pid: int | None = None,
+                 death_signal: bool = True) -> None:
     if parent_pid is not None:
-        _die_with_parent(parent_pid)
+        _die_with_parent(parent_pid, death_signal=death_signal)
     _set_threads(threads)
 
 
@@ -375,6 +386,24 @@ class LocalExecutor(Executor):
         self._cold_start: bool | None = None
         self._warmed: set[str] = set()  # experiments whose first run has gone
         self._pool: ProcessPoolExecutor | None = None
+        # submissions from several threads (a campaign's parallel blocks): one at a time
+        # (the pool is made on demand and the workers' environment set around it)
+        self._lock = threading.RLock()
+        self._threaded = False
+
+    @property
+    def concurrent(self) -> bool:
+        return self.workers > 1
+
+    def threaded(self) -> None:
+        """Runs will be submitted from several threads that may end before the pool
+        does: its workers (spawned on demand, in the submitting thread) then end with the
+        coordinator by the parent-pid watchdog, not by the kernel's parent-death signal,
+        which would kill them with the thread that spawned them."""
+        with self._lock:
+            if not self._threaded:
+                self._threaded = True
+                self.close()  # a pool made before gets its successor on the next submit
 
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
@@ -382,7 +411,8 @@ class LocalExecutor(Executor):
 
             self._pool = ProcessPoolExecutor(
                 max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                initializer=_init_worker, initargs=(self.threads_per_worker, os.getpid()))
+                initializer=_init_worker,
+                initargs=(self.threads_per_worker, os.getpid(), not self._threaded))
         return self._pool
 
     def worker_environment(self) -> dict[str, str]:
@@ -393,25 +423,32 @@ class LocalExecutor(Executor):
     def submit(self, fn: Callable[..., Any], *args: Any) -> Future:
         """Submit ``fn(*args)`` to the pool. The pool spawns its workers on demand, in
         ``submit``: here, inside :func:`_worker_environment`."""
-        pool = self._get_pool()
-        with _worker_environment(self.worker_environment()):
-            return pool.submit(fn, *args)
+        with self._lock:
+            pool = self._get_pool()
+            with _worker_environment(self.worker_environment()):
+                return pool.submit(fn, *args)
 
     def map_unordered(self, specs):
         specs = list(specs)
         if not specs:
             return
-        if self._cold_start is None:  # decided once, at the first batch
-            self._cold_start = self.warm_up and self.workers > 1 and kernel_cache_is_cold()
-        first = specs[0].experiment
-        if self._cold_start and len(specs) > 1 and first not in self._warmed:
+        with self._lock:
+            if self._cold_start is None:  # decided once, at the first batch
+                self._cold_start = (self.warm_up and self.workers > 1
+                                    and kernel_cache_is_cold())
+            first = specs[0].experiment
+            alone = self._cold_start and len(specs) > 1 and first not in self._warmed
+            if not alone:
+                self._warmed.update(s.experiment for s in specs)
+        if alone:
             # one run alone first: it compiles the experiment's kernels (and builds its
             # specimen) once, and the other workers load them from the caches instead
             # of each compiling the same kernels at the same time
             yield from self._map(specs[:1])
             specs = specs[1:]
-        self._warmed.update(s.experiment for s in specs)
-        self._warmed.add(first)
+            with self._lock:
+                self._warmed.update(s.experiment for s in specs)
+                self._warmed.add(first)
         yield from self._map(specs)
 
     def _map(self, specs):
@@ -428,8 +465,10 @@ class LocalExecutor(Executor):
                                  "may not be at fault (memory limit, signal, crash in a "
                                  "kernel); rerun with --retry-failed", 0.0, {}, "", None, now())
         if broken:  # a dead pool cannot be reused: start a fresh one next time
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = None
+            with self._lock:
+                if self._pool is not None:
+                    self._pool.shutdown(wait=False, cancel_futures=True)
+                    self._pool = None
 
     def describe(self) -> str:
         return (f"local process pool: {self.workers} worker(s) × "
@@ -470,6 +509,7 @@ class DaskExecutor(Executor):
     """
 
     name = "dask"
+    concurrent = True
 
     def __init__(self, address: Any, threads_per_task: int | None = None,
                  timeout_s: float = 30.0):
@@ -502,7 +542,9 @@ class DaskExecutor(Executor):
         futures = {self.client.submit(execute_run, s, pure=False,
                                       key=f"plugdem-run-{s.key[:16]}-{token}"): s
                    for s in specs}
-        self._futures = list(futures)
+        # every call's futures, so that abort() cancels those of every thread's batch
+        self._futures = [f for f in getattr(self, "_futures", []) if not f.done()] + \
+            list(futures)
         for fut in dask_as_completed(list(futures)):
             spec = futures[fut]
             try:

@@ -12,6 +12,7 @@ same numbers whether its runs were executed now or in an earlier, interrupted se
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -70,11 +71,16 @@ class NeedsNewRuns(RuntimeError):
 class Runner:
     """Record, submit, and update runs (see the module docstring). With
     ``stored_only`` it submits nothing: a request that needs a run the store does not
-    hold finished raises :class:`NeedsNewRuns` before anything is recorded."""
+    hold finished raises :class:`NeedsNewRuns` before anything is recorded. ``waiting``
+    (a context manager factory) is entered around each wait for the executor."""
 
     def __init__(self, store: Store, executor: Executor | None, campaign_dir: str | Path,
-                 *, retry_failed: bool = False, stored_only: bool = False):
+                 *, retry_failed: bool = False, stored_only: bool = False,
+                 waiting: Callable[[], AbstractContextManager[None]] | None = None):
         self.store = store
+        # entered around every wait for the executor's next outcome (a campaign running
+        # blocks in parallel lets its coordinator lock go there)
+        self.waiting = waiting or nullcontext
         self.executor = executor or SerialExecutor()
         self.campaign_dir = Path(campaign_dir).resolve()
         self.retry_failed = retry_failed
@@ -122,7 +128,12 @@ class Runner:
                              stage=unique[k].stage, point=unique[k].point,
                              settings_hash=unique[k].config.settings_hash) for k in todo]
             self.store.mark_running(todo)
-            for outcome in self.executor.map_unordered(specs):
+            outcomes = iter(self.executor.map_unordered(specs))
+            while True:
+                with self.waiting():
+                    outcome = next(outcomes, None)
+                if outcome is None:
+                    break
                 self.store.mark_finished(
                     outcome.key, ok=outcome.ok, responses=outcome.responses,
                     error=outcome.error, wall_s=outcome.wall_s, artefacts=outcome.artefacts,

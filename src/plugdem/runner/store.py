@@ -237,7 +237,10 @@ class Store:
                 self._db = self._connect_read_only()
             else:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                self._db = sqlite3.connect(self.path, isolation_level=None, timeout=30.0)
+                # usable from several threads, one at a time (a campaign's parallel
+                # blocks take turns under its coordinator lock)
+                self._db = sqlite3.connect(self.path, isolation_level=None, timeout=30.0,
+                                           check_same_thread=False)
             self._db.row_factory = sqlite3.Row
             self._check_file()
             if read_only:
