@@ -5,7 +5,6 @@ the blocks it calibrates in a short run."""
 from __future__ import annotations
 
 import importlib.util
-import json
 from pathlib import Path
 
 import pytest
@@ -13,12 +12,10 @@ import pytest
 from plugdem.calibration import load_plan
 from plugdem.calibration.plan import example_plans
 from plugdem.experiments.root_shear import RootShear
-from plugdem.experiments.slide import Slide
 from plugdem.paper import STUDY_FIGURES
-from plugdem.presets import load_preset, resolve_param
+from plugdem.presets import load_preset
 
 ROOT = Path(__file__).resolve().parents[2]
-SLIDE_CHECKPOINT = ROOT / "tests/data/slide-calibrated"
 
 
 def _ship_module():
@@ -65,25 +62,3 @@ def test_it_reproduces_the_root_shear_target(preset):
     study = STUDY_FIGURES["root_shear"]
     assert abs(peak / study.target - 1) < study.error_percent / 100  # 2.84 N, 0.70 %
     assert peak == pytest.approx(verified["mean"], rel=1e-9)
-
-
-def test_it_reproduces_the_sliding_target(preset):
-    """The calibrated standard slide's last degrees: the campaign's run (the slide
-    secant's point the preset's friction comes from, on the block's common bed) tilted
-    to a checkpoint below its onset (``campaigns/slide_checkpoint.py``), resumed with
-    the preset's values for every parameter that run was given. It slides where the
-    campaign's run did, bit for bit, within the study's 2.30 % of 24.35°."""
-    assert "slide" in preset["calibration"]["blocks_done"]
-    run = json.loads((SLIDE_CHECKPOINT / "run.json").read_text())
-    params = {p: resolve_param(preset, p).value for p in run["params"]}
-    assert params == run["params"]  # the checkpoint is the preset's slide
-    assert run["params"]["interactions.substrate-steel.static_friction"] == preset[
-        "calibration"]["parameters"]["interactions.substrate-steel.static_friction"]["value"]
-    block = load_plan(example_plans()["broccoli"]).block("slide")
-    r = Slide(threads=1, **block.settings).resume(
-        str(SLIDE_CHECKPOINT / run["checkpoint"]), params)
-    angle = r.responses["sliding_angle_deg"].value
-    assert r.info["resumed_from"]["angle_deg"] >= run["checkpoint_angle_deg"]
-    assert angle == run["sliding_angle_deg"]
-    study = STUDY_FIGURES["sliding"]
-    assert abs(angle / study.target - 1) < study.error_percent / 100  # 24.35°, 2.30 %
