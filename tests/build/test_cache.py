@@ -70,3 +70,52 @@ def test_a_fresh_build_is_what_the_cache_reloads(tmp_path, monkeypatch, use_cach
     assert len(kept) == (1 if use_cache else 0)
     assert not list(cache.cache_root().glob(".roundtrip-*"))
     assert sim.particles.radii.tolist() == [0.001, 0.0012]
+
+
+def test_a_shipped_specimen_is_found_and_loads_the_same_bits(tmp_path, monkeypatch):
+    """A specimen shipped (compressed) into a folder of $PLUGDEM_SPECIMEN_PATH is used
+    on a machine whose cache lacks it, with the bits of the cached one; nothing is
+    built, and the shipped folder is not written to."""
+    log = str(tmp_path / "builds.log")
+    monkeypatch.setenv("PLUGDEM_CACHE", str(tmp_path / "here"))
+    built, _, _ = cache.cached("test-specimen", {"n": 2}, 7, lambda: _build(log, 0.0))
+    shipped = cache.ship(next(cache.cache_root().glob("test-specimen-*.npz")),
+                         tmp_path / "campaign" / "specimens")
+    assert shipped.with_suffix(".json").is_file()
+    monkeypatch.setenv("PLUGDEM_CACHE", str(tmp_path / "fresh-machine"))
+    with cache.specimens_from(tmp_path / "campaign" / "specimens"):
+        sim, info, hit = cache.cached("test-specimen", {"n": 2}, 7,
+                                      lambda: _build(log, 0.0))
+    assert hit and len(open(log).read().split()) == 1
+    assert info["built_by"] == os.getpid()
+    np.testing.assert_array_equal(sim.particles.positions, built.particles.positions)
+    assert not list(cache.cache_root().glob("test-specimen-*.npz"))  # not copied
+    assert sorted(p.name for p in shipped.parent.iterdir()) == sorted(
+        [shipped.name, shipped.stem + ".json"])
+    assert cache.SPECIMEN_PATH_ENV not in os.environ  # restored
+    with cache.specimens_from(tmp_path / "nowhere"):  # a missing folder: nothing changes
+        assert cache.SPECIMEN_PATH_ENV not in os.environ
+
+
+def test_a_campaign_run_searches_the_campaign_s_specimens(tmp_path, monkeypatch):
+    """A run executed for a campaign folder holding specimens/ sees that folder on the
+    specimen path while it runs (and only then)."""
+    from plugdem.experiments.standin import StandIn
+    from plugdem.runner.executors import SPECIMENS_DIR, RunSpec, execute_run
+
+    (tmp_path / SPECIMENS_DIR).mkdir()
+    seen = []
+    real = StandIn.run
+
+    def spy(self, params=None, seed=0):
+        seen.append(os.environ.get(cache.SPECIMEN_PATH_ENV))
+        return real(self, params, seed)
+
+    monkeypatch.setattr(StandIn, "run", spy)
+    monkeypatch.delenv(cache.SPECIMEN_PATH_ENV, raising=False)
+    out = execute_run(RunSpec(key="k", experiment="standin", settings={}, params={},
+                              seed=1, run_dir=str(tmp_path / "runs" / "k"),
+                              campaign_dir=str(tmp_path)))
+    assert out.ok, out.error
+    assert seen == [str(tmp_path / SPECIMENS_DIR)]
+    assert cache.SPECIMEN_PATH_ENV not in os.environ

@@ -112,10 +112,15 @@ def _worker_environment(values: dict[str, str]) -> Iterator[None]:
                 os.environ[k] = v
 
 
+#: a campaign folder's specimens shipped with it (searched after the specimen cache)
+SPECIMENS_DIR = "specimens"
+
+
 def execute_run(spec: RunSpec) -> RunOutcome:
     """Build the experiment, run it, save its Result; capture any error as text."""
     import math
 
+    from plugdem.build.cache import specimens_from
     from plugdem.experiments.base import get_experiment
 
     started = now()
@@ -126,7 +131,10 @@ def execute_run(spec: RunSpec) -> RunOutcome:
         run_dir = Path(spec.run_dir)
         run_dir.mkdir(parents=True, exist_ok=True)
         experiment = get_experiment(spec.experiment)(**spec.settings, out_dir=str(run_dir))
-        result = experiment.run(dict(spec.params), int(spec.seed))
+        # specimens shipped with the campaign (its specimens/ folder) before building
+        shipped = Path(spec.campaign_dir) / SPECIMENS_DIR if spec.campaign_dir else None
+        with specimens_from(shipped):
+            result = experiment.run(dict(spec.params), int(spec.seed))
         if "json" not in result.files:
             result.save(run_dir)
         responses = {k: float(v) for k, v in result.values().items()}
