@@ -682,6 +682,7 @@ class DirectShear(Experiment):
                 "kinetic_energy_max_rel": ke_max, "particles_lost": self._lost,
                 "specimen_from_cache": hit, "specimen_build_wall_s": build_s,
                 "consolidated_from_cache": cons_hit, "shear_wall_s": shear_wall_s,
+                "engine": sim.summary(),  # steps, rebuilds, pairs listed
                 "build": build_info,
                 "smoothing_window_samples": window,
             },

@@ -608,6 +608,7 @@ class Slide(Experiment):
             "bonds_broken": int(sim.bonds.n_broken) if t.bonds else 0,
             "dt_s": sim.dt, **t.build,
             "tilt_wall_s": t.tilt_wall_s, "simulated_tilt_s": float(curves["time_s"][-1]),
+            "engine": sim.summary(),  # steps, rebuilds, pairs listed (where the time goes)
             "atan_static_friction_deg": math.degrees(math.atan(mu)),
             "criterion": (f"u > {c.displacement_threshold_d:g} mean diameters "
                           f"({t.u_th * 1e3:.3g} mm) and v > {c.velocity_threshold_mm_s:g} "
