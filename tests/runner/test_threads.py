@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -108,3 +109,39 @@ def test_campaign_on_an_empty_kernel_cache_with_a_process_pool(tmp_path):
     workers = {r.worker for r in runs}
     assert all(w and not w.endswith(f":{proc.pid}") for w in workers), workers
     assert any(Path(cache).rglob("*.nbi"))  # the kernels went to the empty cache
+
+
+def test_runs_wait_for_a_worker_in_priority_order(tmp_path):
+    """One worker, a batch of two priority-1 runs, then (from another thread, as a
+    campaign's parallel block does) one of priority 0: it goes before the rest of the
+    earlier batch, which goes in its own order."""
+    import threading
+
+    from plugdem.runner.executors import RunSpec
+
+    def spec(name: str, priority: int) -> RunSpec:
+        return RunSpec(key=name, experiment="standin", settings={"sleep_s": 1.0},
+                       params={}, seed=1, run_dir=str(tmp_path / name),
+                       priority=priority)
+
+    got: dict[str, object] = {}
+    with LocalExecutor(workers=1, threads_per_worker=1, warm_up=False) as ex:
+        ex.threaded()
+        later = threading.Thread(target=lambda: got.update(
+            {o.key: o for o in ex.map_unordered([spec("c0", 0)])}))
+
+        def first_batch():
+            for o in ex.map_unordered([spec("a1", 1), spec("b1", 1)]):
+                got[o.key] = o
+
+        batch = threading.Thread(target=first_batch)
+        batch.start()
+        deadline = time.monotonic() + 120
+        while not (tmp_path / "a1").exists() and time.monotonic() < deadline:
+            time.sleep(0.05)  # a1 is running: b1 waits for the worker
+        later.start()
+        batch.join(240)
+        later.join(240)
+    assert all(o.ok for o in got.values()), {k: o.error for k, o in got.items()}
+    order = sorted(got, key=lambda k: got[k].started_at)
+    assert order == ["a1", "c0", "b1"]

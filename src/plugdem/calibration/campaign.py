@@ -236,7 +236,8 @@ class _Context:
                 params={k: float(v) for k, v in p.items()},
                 # common random numbers: one seed (one specimen) for every point
                 seed=self.seed(stage.label, "common") if getattr(stage, "common_seed", False)
-                else self.seed(stage.label, point)))
+                else self.seed(stage.label, point),
+                priority=self.block_index))
         rep = self.campaign.reporter
         rep.runs_planned(self.block.label, stage.label, len(planned))
         records = self.campaign.runner.run(planned, lambda rec, executed: rep.run_recorded(

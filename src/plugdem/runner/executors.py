@@ -21,6 +21,8 @@ as they finish.
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import os
 import signal
 import socket
@@ -51,6 +53,9 @@ class RunSpec:
     run_dir: str  # absolute folder for the run's artefacts
     campaign_dir: str = ""  # artefact paths are reported relative to this
     threads: int | None = None  # numba threads for this run (None: leave as is)
+    # lower goes first where runs wait for a worker (a campaign: the block's index, so
+    # that an earlier block's runs are not queued behind a later one's)
+    priority: int = 0
     # where the campaign needs it (written to the run's record file, for a store rebuild)
     block: str = ""
     stage: str = ""
@@ -398,6 +403,12 @@ class LocalExecutor(Executor):
         # (the pool is made on demand and the workers' environment set around it)
         self._lock = threading.RLock()
         self._threaded = False
+        # runs waiting for a worker, lowest (priority, arrival) first; at most `workers`
+        # runs are in the pool at once, so a queued run of an earlier block goes before
+        # the rest of a later block's batch
+        self._waiting: list[tuple[int, int, RunSpec, Future]] = []
+        self._arrivals = itertools.count()
+        self._in_pool = 0
 
     @property
     def concurrent(self) -> bool:
@@ -459,8 +470,43 @@ class LocalExecutor(Executor):
                 self._warmed.add(first)
         yield from self._map(specs)
 
+    def _queue(self, spec: RunSpec) -> Future:
+        """A future for ``spec``'s outcome; the run waits in the priority queue until a
+        worker is free."""
+        outer: Future = Future()
+        with self._lock:
+            heapq.heappush(self._waiting, (spec.priority, next(self._arrivals), spec, outer))
+            self._dispatch()
+        return outer
+
+    def _dispatch(self) -> None:
+        """Hand waiting runs to the pool while it has fewer than ``workers`` (under the
+        lock)."""
+        while self._waiting and self._in_pool < self.workers:
+            _, _, spec, outer = heapq.heappop(self._waiting)
+            if not outer.set_running_or_notify_cancel():
+                continue
+            try:
+                inner = self.submit(execute_run, spec)
+            except BaseException as exc:  # noqa: BLE001 - a pool shut down by abort()
+                outer.set_exception(exc)
+                continue
+            self._in_pool += 1
+            inner.add_done_callback(lambda f, outer=outer: self._done(f, outer))
+
+    def _done(self, inner: Future, outer: Future) -> None:
+        with self._lock:
+            self._in_pool -= 1
+            self._dispatch()
+        if inner.cancelled():
+            outer.set_exception(BrokenProcessPool("the run was cancelled (pool stopped)"))
+        elif inner.exception() is not None:
+            outer.set_exception(inner.exception())
+        else:
+            outer.set_result(inner.result())
+
     def _map(self, specs):
-        futures = {self.submit(execute_run, s): s for s in specs}
+        futures = {self._queue(s): s for s in specs}
         broken = False
         for fut in as_completed(futures):
             spec = futures[fut]
@@ -490,6 +536,10 @@ class LocalExecutor(Executor):
     def abort(self) -> None:
         """Stop now: kill the workers (their runs are lost, the coordinator marks them
         for a rerun) and drop the pool without waiting for queued runs."""
+        with self._lock:
+            waiting, self._waiting = self._waiting, []
+        for *_, outer in waiting:
+            outer.cancel()
         pool, self._pool = self._pool, None
         if pool is None:
             return

@@ -50,6 +50,7 @@ class PlannedRun:
     config: ExperimentConfig
     params: dict[str, float]
     seed: int
+    priority: int = 0  # where runs wait for a worker, lower first (the block's index)
 
     @property
     def key(self) -> str:
@@ -126,7 +127,8 @@ class Runner:
                              seed=unique[k].seed, run_dir=str(self.run_dir(k)),
                              campaign_dir=str(self.campaign_dir), block=unique[k].block,
                              stage=unique[k].stage, point=unique[k].point,
-                             settings_hash=unique[k].config.settings_hash) for k in todo]
+                             settings_hash=unique[k].config.settings_hash,
+                             priority=unique[k].priority) for k in todo]
             self.store.mark_running(todo)
             outcomes = iter(self.executor.map_unordered(specs))
             while True:
