@@ -238,3 +238,27 @@ def test_parallel_blocks_need_workers_to_change_anything(tmp_path):
     assert not c.executor.concurrent
     assert c.depends_on(c.plan.block("posterior")) == ["angle"]
     assert c.depends_on(c.plan.block("check")) == ["angle", "slide"]  # use_calibrated all
+
+
+def test_a_block_that_raises_stops_the_parallel_campaign(tmp_path, monkeypatch):
+    """An error that is not a stage's (a bug, a full disk) in one block thread stops
+    every block: it reaches the caller, and no run is left marked running."""
+    from plugdem.calibration import Campaign, load_plan
+    from plugdem.runner import LocalExecutor
+
+    real = Campaign._dispatch
+
+    def broken(self, stage, ctx, hold, point):
+        if ctx.block.label == "posterior" and stage.label == "rsm":
+            raise OSError("no space left on device")
+        return real(self, stage, ctx, hold, point)
+
+    monkeypatch.setattr(Campaign, "_dispatch", broken)
+    out = tmp_path / "c"
+    with LocalExecutor(workers=2, threads_per_worker=1) as ex:
+        c = Campaign(load_plan(example_plans()["standin"]), out, ex, parallel_blocks=True)
+        with pytest.raises(OSError, match="no space left"):
+            c.run()
+    with Store.in_folder(out) as store:
+        assert not store.runs(status="running")
+        assert store.runs(block="posterior", stage="screening", status="done")

@@ -580,7 +580,9 @@ class Campaign:
         with self._turn:
             try:
                 while True:
-                    halted = errors or any(o.status != "done" for o in results.values())
+                    if errors:  # a block raised (not a stage's failure: a bug, the disk)
+                        raise errors[0]
+                    halted = any(o.status != "done" for o in results.values())
                     if not halted:
                         for bi, block in enumerate(blocks):
                             if block.label not in threads and all(
@@ -595,10 +597,16 @@ class Campaign:
                                         or not self._startable(threads, results, deps)):
                         break
                     self._turn.wait(timeout=0.5)
-            except BaseException:
-                # interrupted: no thread records anything from now on
+            except BaseException as exc:
+                # interrupted, or a block raised: no thread records anything from now on,
+                # and the runs in flight go back to pending (a signal's handler does it
+                # with its own message)
                 self._stopping = True
                 self.executor.abort()
+                if not isinstance(exc, (Interrupted, KeyboardInterrupt)):
+                    self.store.requeue_running(
+                        f"stopped when a block raised {type(exc).__name__}; --resume runs "
+                        "it again")
                 raise
             finally:
                 if self._stopping:
@@ -606,8 +614,6 @@ class Campaign:
                     for t in threads.values():
                         t.join(timeout=30)
                     self._turn.acquire()
-        if errors:
-            raise errors[0]
         return [results.get(b.label) or BlockOutcome(b.label, b.experiment) for b in blocks]
 
     @staticmethod
