@@ -112,36 +112,39 @@ def test_campaign_on_an_empty_kernel_cache_with_a_process_pool(tmp_path):
 
 
 def test_runs_wait_for_a_worker_in_priority_order(tmp_path):
-    """One worker, a batch of two priority-1 runs, then (from another thread, as a
-    campaign's parallel block does) one of priority 0: it goes before the rest of the
-    earlier batch, which goes in its own order."""
+    """One worker, two block threads (a campaign's --parallel-blocks). The later block
+    (priority 1) submits two runs first; the earlier one (priority 0) a run 0.3 s later,
+    and once that run's outcome is in, after 0.2 s of thought, its next. The start's hold
+    gives the earlier block the first worker, and the worker its run frees is kept for
+    its next run (a reservation), so the later block's runs wait: a1, a2, b1, b2.
+    Without the two, b1 would take the free worker and a2 would wait for it."""
     import threading
 
     from plugdem.runner.executors import RunSpec
 
     def spec(name: str, priority: int) -> RunSpec:
-        return RunSpec(key=name, experiment="standin", settings={"sleep_s": 1.0},
+        return RunSpec(key=name, experiment="standin", settings={"sleep_s": 0.5},
                        params={}, seed=1, run_dir=str(tmp_path / name),
                        priority=priority)
 
     got: dict[str, object] = {}
-    with LocalExecutor(workers=1, threads_per_worker=1, warm_up=False) as ex:
-        ex.threaded()
-        later = threading.Thread(target=lambda: got.update(
-            {o.key: o for o in ex.map_unordered([spec("c0", 0)])}))
 
-        def first_batch():
-            for o in ex.map_unordered([spec("a1", 1), spec("b1", 1)]):
+    def block(names: list[list[str]], priority: int, delay_s: float):
+        time.sleep(delay_s)
+        for batch in names:
+            for o in ex.map_unordered([spec(n, priority) for n in batch]):
                 got[o.key] = o
+            time.sleep(0.2)  # the stage's own work before its next batch
 
-        batch = threading.Thread(target=first_batch)
-        batch.start()
-        deadline = time.monotonic() + 120
-        while not (tmp_path / "a1").exists() and time.monotonic() < deadline:
-            time.sleep(0.05)  # a1 is running: b1 waits for the worker
+    with LocalExecutor(workers=1, threads_per_worker=1, warm_up=False,
+                       reserve_s=1.5) as ex:
+        ex.threaded()
+        later = threading.Thread(target=block, args=([["b1", "b2"]], 1, 0.0))
+        earlier = threading.Thread(target=block, args=([["a1"], ["a2"]], 0, 0.3))
         later.start()
-        batch.join(240)
+        earlier.start()
         later.join(240)
+        earlier.join(240)
     assert all(o.ok for o in got.values()), {k: o.error for k, o in got.items()}
     order = sorted(got, key=lambda k: got[k].started_at)
-    assert order == ["a1", "c0", "b1"]
+    assert order == ["a1", "a2", "b1", "b2"]

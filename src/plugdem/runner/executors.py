@@ -393,7 +393,7 @@ class LocalExecutor(Executor):
     name = "local"
 
     def __init__(self, workers: int | None = None, threads_per_worker: int | None = None,
-                 *, warm_up: bool = True):
+                 *, warm_up: bool = True, reserve_s: float = 3.0):
         self.workers, self.threads_per_worker = default_layout(workers, threads_per_worker)
         self.warm_up = warm_up
         self._cold_start: bool | None = None
@@ -409,6 +409,11 @@ class LocalExecutor(Executor):
         self._waiting: list[tuple[int, int, RunSpec, Future]] = []
         self._arrivals = itertools.count()
         self._in_pool = 0
+        # threaded: workers held for a while for the block whose run just ended
+        # (expiry, priority), and the start's hold (see _dispatch)
+        self.reserve_s = reserve_s
+        self._reserved: list[tuple[float, int]] = []
+        self._hold_until: float | None = None
 
     @property
     def concurrent(self) -> bool:
@@ -475,14 +480,34 @@ class LocalExecutor(Executor):
         worker is free."""
         outer: Future = Future()
         with self._lock:
+            if self._threaded and self._hold_until is None:
+                # the first runs of a threaded campaign: every block thread gets
+                # reserve_s to submit its first batch before any worker is handed out
+                self._hold_until = time.monotonic() + self.reserve_s
+                self._redispatch_at(self._hold_until)
             heapq.heappush(self._waiting, (spec.priority, next(self._arrivals), spec, outer))
             self._dispatch()
         return outer
 
     def _dispatch(self) -> None:
-        """Hand waiting runs to the pool while it has fewer than ``workers`` (under the
-        lock)."""
+        """Hand waiting runs to the pool, best (priority, arrival) first, while it has
+        fewer than ``workers`` (under the lock). Submitted from several threads
+        (:meth:`threaded`), a worker freed by a run is kept ``reserve_s`` for runs of that
+        run's priority or better: its block's thread decides its next runs from that
+        outcome, and without the reservation the worker would go to a later block's
+        queued run first (runs are not preempted: it would hold the worker to its end)."""
+        now = time.monotonic()
+        if self._hold_until is not None and now < self._hold_until:
+            return
+        self._reserved = [r for r in self._reserved if r[0] > now]
         while self._waiting and self._in_pool < self.workers:
+            priority = self._waiting[0][0]
+            free = self.workers - self._in_pool
+            if free <= len(self._reserved):  # every free worker is held for a block
+                held = [r for r in self._reserved if priority <= r[1]]
+                if not held:
+                    break
+                self._reserved.remove(held[0])
             _, _, spec, outer = heapq.heappop(self._waiting)
             if not outer.set_running_or_notify_cancel():
                 continue
@@ -492,18 +517,32 @@ class LocalExecutor(Executor):
                 outer.set_exception(exc)
                 continue
             self._in_pool += 1
-            inner.add_done_callback(lambda f, outer=outer: self._done(f, outer))
+            inner.add_done_callback(
+                lambda f, outer=outer, spec=spec: self._done(f, outer, spec))
+        if self._waiting and self._reserved:
+            self._redispatch_at(min(r[0] for r in self._reserved))
 
-    def _done(self, inner: Future, outer: Future) -> None:
+    def _redispatch_at(self, when: float) -> None:
+        timer = threading.Timer(max(when - time.monotonic(), 0.0) + 0.01, self._redispatch)
+        timer.daemon = True
+        timer.start()
+
+    def _redispatch(self) -> None:
         with self._lock:
-            self._in_pool -= 1
             self._dispatch()
+
+    def _done(self, inner: Future, outer: Future, spec: RunSpec) -> None:
         if inner.cancelled():
             outer.set_exception(BrokenProcessPool("the run was cancelled (pool stopped)"))
         elif inner.exception() is not None:
             outer.set_exception(inner.exception())
         else:
             outer.set_result(inner.result())
+        with self._lock:
+            self._in_pool -= 1
+            if self._threaded:
+                self._reserved.append((time.monotonic() + self.reserve_s, spec.priority))
+            self._dispatch()
 
     def _map(self, specs):
         futures = {self._queue(s): s for s in specs}
