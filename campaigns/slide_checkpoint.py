@@ -28,6 +28,7 @@ import numpy as np
 from plugdem.calibration import load_plan
 from plugdem.calibration.plan import example_plans
 from plugdem.experiments.base import get_experiment
+from plugdem.paper import STUDY_FIGURES
 
 ROOT = Path(__file__).resolve().parents[1]
 DEST = ROOT / "tests/data/slide-calibrated"
@@ -38,7 +39,7 @@ def calibrated_run(campaign: Path) -> dict:
     with sqlite3.connect(f"file:{campaign / 'campaign.sqlite'}?mode=ro", uri=True) as db:
         rows = db.execute("select key, params, seed, responses from runs where block = "
                           "'slide' and stage = 'secant' and status = 'done'").fetchall()
-    target = 24.35
+    target = STUDY_FIGURES["sliding"].target  # 24.35°, the secant's target
     runs = [{"key": k, "params": json.loads(p), "seed": s,
              "sliding_angle_deg": json.loads(r)["sliding_angle_deg"]} for k, p, s, r in rows]
     if not runs:
